@@ -1,0 +1,350 @@
+//! Animation clips: keyframed tracks on joints and morph-weight slots.
+//!
+//! A clip is built from tracks that are validated on construction (finite values,
+//! non-decreasing non-negative times, value counts that match the interpolation), so the
+//! sampler never meets bad data. Times are clip-local seconds (`f32`).
+
+use glam::{Quat, Vec3};
+
+/// How values between two keys are computed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Interpolation {
+    /// Key k's value for `t_k <= t < t_{k+1}`.
+    Step,
+    /// Component-wise lerp; rotations by slerp along the shortest path.
+    Linear,
+    /// glTF cubic Hermite spline: each key stores (in-tangent, value, out-tangent), tangents
+    /// are scaled by the key interval; rotations are normalized after.
+    CubicSpline,
+}
+
+impl Interpolation {
+    /// The glTF spelling: `STEP`, `LINEAR`, `CUBICSPLINE`.
+    #[must_use]
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Interpolation::Step => "STEP",
+            Interpolation::Linear => "LINEAR",
+            Interpolation::CubicSpline => "CUBICSPLINE",
+        }
+    }
+
+    fn values_per_key(self) -> usize {
+        match self {
+            Interpolation::CubicSpline => 3,
+            _ => 1,
+        }
+    }
+}
+
+/// Why a track or clip was rejected. Messages name the track and key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ClipError {
+    #[error("{track}: has no keys")]
+    NoKeys { track: String },
+    #[error("{track}: key {key} time {time} is not finite")]
+    NonFiniteTime { track: String, key: usize, time: f32 },
+    #[error("{track}: key {key} time {time} is negative")]
+    NegativeTime { track: String, key: usize, time: f32 },
+    #[error("{track}: key {key} time {time} is before key {prev} time {prev_time} (times must not decrease)")]
+    DecreasingTime {
+        track: String,
+        key: usize,
+        time: f32,
+        prev: usize,
+        prev_time: f32,
+    },
+    #[error("{track}: {keys} keys with {interpolation} need {expected} values, got {got}")]
+    ValueCount {
+        track: String,
+        keys: usize,
+        interpolation: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    #[error("{track}: value {index} is not finite")]
+    NonFiniteValue { track: String, index: usize },
+    #[error("{track}: rotation key {index} has zero length")]
+    ZeroRotation { track: String, index: usize },
+    #[error("{track}: targets {what} {target}, but there are only {count}")]
+    TargetOutOfRange {
+        track: String,
+        what: &'static str,
+        target: u32,
+        count: usize,
+    },
+}
+
+/// One animated property: key times and values.
+///
+/// `values` holds `width` values per key (1 for translation/rotation/scale, the target
+/// count for morph weights); with [`Interpolation::CubicSpline`] each key stores
+/// in-tangents, values, out-tangents (`3 * width` values per key, in that order, as glTF).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Track<V> {
+    /// Joint index (T/R/S tracks) or morph slot index (weight tracks).
+    pub target: u32,
+    pub interpolation: Interpolation,
+    pub times: Vec<f32>,
+    pub values: Vec<V>,
+    pub width: usize,
+}
+
+/// Translation or scale track.
+pub type Vec3Track = Track<Vec3>;
+/// Rotation track (unit quaternions).
+pub type RotationTrack = Track<Quat>;
+/// Morph-weight track: `width` weights per key.
+pub type MorphWeightsTrack = Track<f32>;
+
+/// Values that a track can hold.
+pub trait TrackValue: Copy {
+    /// Component count, for error messages.
+    fn is_finite_value(&self) -> bool;
+}
+impl TrackValue for Vec3 {
+    fn is_finite_value(&self) -> bool {
+        self.is_finite()
+    }
+}
+impl TrackValue for Quat {
+    fn is_finite_value(&self) -> bool {
+        self.is_finite()
+    }
+}
+impl TrackValue for f32 {
+    fn is_finite_value(&self) -> bool {
+        self.is_finite()
+    }
+}
+
+impl<V: TrackValue> Track<V> {
+    /// Validates and builds a track. `label` names it in errors
+    /// (e.g. `"animation 2 channel 5"`).
+    pub fn new(
+        label: &str,
+        target: u32,
+        interpolation: Interpolation,
+        times: Vec<f32>,
+        values: Vec<V>,
+        width: usize,
+    ) -> Result<Self, ClipError> {
+        let track = || label.to_string();
+        if times.is_empty() {
+            return Err(ClipError::NoKeys { track: track() });
+        }
+        for (k, &t) in times.iter().enumerate() {
+            if !t.is_finite() {
+                return Err(ClipError::NonFiniteTime {
+                    track: track(),
+                    key: k,
+                    time: t,
+                });
+            }
+            if t < 0.0 {
+                return Err(ClipError::NegativeTime {
+                    track: track(),
+                    key: k,
+                    time: t,
+                });
+            }
+            if k > 0 && t < times[k - 1] {
+                return Err(ClipError::DecreasingTime {
+                    track: track(),
+                    key: k,
+                    time: t,
+                    prev: k - 1,
+                    prev_time: times[k - 1],
+                });
+            }
+        }
+        let expected = times.len() * width * interpolation.values_per_key();
+        if values.len() != expected || width == 0 {
+            return Err(ClipError::ValueCount {
+                track: track(),
+                keys: times.len(),
+                interpolation: interpolation.as_str(),
+                expected,
+                got: values.len(),
+            });
+        }
+        if let Some(index) = values.iter().position(|v| !v.is_finite_value()) {
+            return Err(ClipError::NonFiniteValue {
+                track: track(),
+                index,
+            });
+        }
+        Ok(Track {
+            target,
+            interpolation,
+            times,
+            values,
+            width,
+        })
+    }
+
+    /// Time of the last key (seconds).
+    #[must_use]
+    pub fn end_time(&self) -> f32 {
+        self.times.last().copied().unwrap_or(0.0)
+    }
+
+    /// Number of keys.
+    #[must_use]
+    pub fn key_count(&self) -> usize {
+        self.times.len()
+    }
+
+    /// Value of key `k` (the spline vertex for cubic tracks), `width` values.
+    #[must_use]
+    pub fn key_values(&self, k: usize) -> &[V] {
+        let w = self.width;
+        match self.interpolation {
+            Interpolation::CubicSpline => &self.values[(3 * k + 1) * w..(3 * k + 2) * w],
+            _ => &self.values[k * w..(k + 1) * w],
+        }
+    }
+}
+
+impl RotationTrack {
+    /// Like [`Track::new`], then normalizes every rotation key (not the cubic tangents).
+    /// glTF requires unit rotations; real files (SimpleSkin) are off by up to 2e-4.
+    pub fn new_rotation(
+        label: &str,
+        target: u32,
+        interpolation: Interpolation,
+        times: Vec<f32>,
+        mut values: Vec<Quat>,
+    ) -> Result<Self, ClipError> {
+        let cubic = interpolation == Interpolation::CubicSpline;
+        for (i, q) in values.iter_mut().enumerate() {
+            if cubic && i % 3 != 1 {
+                continue;
+            }
+            let len = q.length();
+            if len.is_finite() && len <= 1e-12 {
+                return Err(ClipError::ZeroRotation {
+                    track: label.to_string(),
+                    index: i,
+                });
+            }
+            if len.is_finite() {
+                *q = *q / len;
+            }
+        }
+        Track::new(label, target, interpolation, times, values, 1)
+    }
+}
+
+/// A keyframed clip: tracks for joint translation, rotation, scale and morph weights.
+#[derive(Clone, Debug, Default)]
+pub struct Clip {
+    pub name: String,
+    /// The last key time over all tracks (seconds).
+    pub duration: f32,
+    pub translations: Vec<Vec3Track>,
+    pub rotations: Vec<RotationTrack>,
+    pub scales: Vec<Vec3Track>,
+    pub weights: Vec<MorphWeightsTrack>,
+    /// Frame rate where the clip has one (BVH, or uniformly spaced keys), Hz.
+    pub frame_rate_hz: Option<f32>,
+}
+
+impl Clip {
+    /// Builds a clip; its duration is the last key time over all tracks.
+    #[must_use]
+    pub fn new(
+        name: impl Into<String>,
+        translations: Vec<Vec3Track>,
+        rotations: Vec<RotationTrack>,
+        scales: Vec<Vec3Track>,
+        weights: Vec<MorphWeightsTrack>,
+    ) -> Clip {
+        let mut clip = Clip {
+            name: name.into(),
+            duration: 0.0,
+            translations,
+            rotations,
+            scales,
+            weights,
+            frame_rate_hz: None,
+        };
+        clip.duration = clip.all_times().fold(0.0f32, |d, times| {
+            d.max(times.last().copied().unwrap_or(0.0))
+        });
+        clip.frame_rate_hz = crate::frames::detect_frame_rate(clip.all_times());
+        clip
+    }
+
+    /// Total number of tracks (the size of a [`crate::SamplingContext`]).
+    #[must_use]
+    pub fn track_count(&self) -> usize {
+        self.translations.len() + self.rotations.len() + self.scales.len() + self.weights.len()
+    }
+
+    /// Key-time arrays of every track, in sampling-context order.
+    pub fn all_times(&self) -> impl Iterator<Item = &[f32]> + Clone {
+        self.translations
+            .iter()
+            .map(|t| t.times.as_slice())
+            .chain(self.rotations.iter().map(|t| t.times.as_slice()))
+            .chain(self.scales.iter().map(|t| t.times.as_slice()))
+            .chain(self.weights.iter().map(|t| t.times.as_slice()))
+    }
+
+    /// Interpolation of every track, in sampling-context order.
+    pub fn all_interpolations(&self) -> impl Iterator<Item = Interpolation> + '_ {
+        self.translations
+            .iter()
+            .map(|t| t.interpolation)
+            .chain(self.rotations.iter().map(|t| t.interpolation))
+            .chain(self.scales.iter().map(|t| t.interpolation))
+            .chain(self.weights.iter().map(|t| t.interpolation))
+    }
+
+    /// Checks that every track targets an existing joint or morph slot with the right width.
+    pub fn check_targets(&self, joint_count: usize, slot_widths: &[usize]) -> Result<(), ClipError> {
+        let joints = self
+            .translations
+            .iter()
+            .map(|t| ("translation", t.target))
+            .chain(self.rotations.iter().map(|t| ("rotation", t.target)))
+            .chain(self.scales.iter().map(|t| ("scale", t.target)));
+        for (kind, target) in joints {
+            if target as usize >= joint_count {
+                return Err(ClipError::TargetOutOfRange {
+                    track: format!("clip '{}' {kind} track", self.name),
+                    what: "joint",
+                    target,
+                    count: joint_count,
+                });
+            }
+        }
+        for w in &self.weights {
+            match slot_widths.get(w.target as usize) {
+                None => {
+                    return Err(ClipError::TargetOutOfRange {
+                        track: format!("clip '{}' weights track", self.name),
+                        what: "morph slot",
+                        target: w.target,
+                        count: slot_widths.len(),
+                    })
+                }
+                Some(&width) if width != w.width => {
+                    return Err(ClipError::ValueCount {
+                        track: format!(
+                            "clip '{}' weights track for morph slot {}",
+                            self.name, w.target
+                        ),
+                        keys: w.key_count(),
+                        interpolation: w.interpolation.as_str(),
+                        expected: w.key_count() * width * w.interpolation.values_per_key(),
+                        got: w.values.len(),
+                    })
+                }
+                Some(_) => {}
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,42 @@
+//! # marionette-core
+//!
+//! The runtime core of marionette: skeletons, poses, clips and their sampling, the
+//! local-to-model job, skinning and morph targets. It performs no I/O; importers
+//! (`marionette-gltf`, …) build its types and the CLI and renderers consume them.
+//!
+//! ## Conventions (stated once, used everywhere)
+//! - Units: metres (or whatever the asset uses), **seconds** for time, radians for angles.
+//! - Space: right-handed, Y up (glTF). Column vectors: `p' = M * p`.
+//! - Matrices are `glam::Mat4`, **column-major** (the layout of glTF `node.matrix`).
+//! - Quaternions are `glam::Quat`, stored **(x, y, z, w)**, unit length.
+//! - A *local* transform is relative to the joint's parent; a *model* matrix is relative
+//!   to the skeleton root (the scene root for glTF).
+//! - A joint's position in the skeleton's arrays is a [`JointIndex`]; the hash of its
+//!   name is a [`JointId`]. They are not interchangeable.
+//! - Jobs read borrowed inputs and write caller-owned output slices; `run` validates
+//!   and then executes a kernel that never allocates.
+
+pub mod clip;
+pub mod frames;
+pub mod hash;
+pub mod local_to_model;
+pub mod mesh;
+pub mod model;
+pub mod morph;
+pub mod sampling;
+pub mod skeleton;
+pub mod skin;
+pub mod transform;
+
+pub use clip::{Clip, ClipError, Interpolation, MorphWeightsTrack, RotationTrack, Vec3Track};
+pub use frames::FrameTiming;
+pub use hash::JointId;
+pub use local_to_model::{LocalToModelJob, JobError};
+pub use mesh::{InfluenceError, Influences, Mesh, MorphTarget, Primitive};
+pub use model::{DeformScratch, MeshInstance, Model, ModelError, MorphSlot, PoseBuffers};
+pub use sampling::{SamplingContext, SamplingJob};
+pub use skeleton::{JointDef, JointIndex, Skeleton, SkeletonError, NO_PARENT};
+pub use skin::{Skin, SkinError};
+pub use transform::Transform;
+
+pub use glam;

@@ -1,0 +1,147 @@
+//! Mesh primitives: vertices, skin influences and morph targets, as runtime data.
+
+use glam::Vec3;
+
+/// Joint influences of a skinned primitive: `per_vertex` (joint, weight) pairs per vertex.
+///
+/// Joint numbers index the skin's joint list. Built by [`Influences::new`], which
+/// renormalizes weights to sum to 1 and gives an all-zero vertex to its first joint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Influences {
+    pub per_vertex: usize,
+    pub joints: Vec<u16>,
+    pub weights: Vec<f32>,
+    /// How many vertices had weights that did not sum to 1 (±1e-3) and were renormalized.
+    pub renormalized_vertices: usize,
+    /// How many vertices had all-zero weights and now follow their first joint.
+    pub zero_weight_vertices: usize,
+}
+
+/// Why influences were rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InfluenceError {
+    #[error("vertex {vertex}: joint index {joint} is past the skin's {joint_count} joints")]
+    JointOutOfRange {
+        vertex: usize,
+        joint: u16,
+        joint_count: usize,
+    },
+    #[error("vertex {vertex}: weight {weight} is not a finite non-negative number")]
+    BadWeight { vertex: usize, weight: f32 },
+    #[error("{joints} joint indices and {weights} weights do not make whole vertices of {per_vertex}")]
+    Shape {
+        joints: usize,
+        weights: usize,
+        per_vertex: usize,
+    },
+}
+
+impl Influences {
+    /// Validates against the skin's joint count and renormalizes the weights.
+    pub fn new(
+        per_vertex: usize,
+        joints: Vec<u16>,
+        mut weights: Vec<f32>,
+        joint_count: usize,
+    ) -> Result<Self, InfluenceError> {
+        if per_vertex == 0 || joints.len() != weights.len() || joints.len() % per_vertex != 0 {
+            return Err(InfluenceError::Shape {
+                joints: joints.len(),
+                weights: weights.len(),
+                per_vertex,
+            });
+        }
+        let mut renormalized = 0;
+        let mut zero = 0;
+        for (v, (js, ws)) in joints
+            .chunks_exact(per_vertex)
+            .zip(weights.chunks_exact_mut(per_vertex))
+            .enumerate()
+        {
+            let mut sum = 0.0f32;
+            for (&j, &w) in js.iter().zip(ws.iter()) {
+                if !(w.is_finite() && w >= 0.0) {
+                    return Err(InfluenceError::BadWeight { vertex: v, weight: w });
+                }
+                // Only influences that count must name a real joint (exporters pad with 0).
+                if w > 0.0 && j as usize >= joint_count {
+                    return Err(InfluenceError::JointOutOfRange {
+                        vertex: v,
+                        joint: j,
+                        joint_count,
+                    });
+                }
+                sum += w;
+            }
+            if sum == 0.0 {
+                zero += 1;
+                if js[0] as usize >= joint_count {
+                    return Err(InfluenceError::JointOutOfRange {
+                        vertex: v,
+                        joint: js[0],
+                        joint_count,
+                    });
+                }
+                ws.fill(0.0);
+                ws[0] = 1.0;
+            } else if (sum - 1.0).abs() > 1e-7 {
+                if (sum - 1.0).abs() > 1e-3 {
+                    renormalized += 1;
+                }
+                let inv = 1.0 / sum;
+                ws.iter_mut().for_each(|w| *w *= inv);
+            }
+        }
+        Ok(Influences {
+            per_vertex,
+            joints,
+            weights,
+            renormalized_vertices: renormalized,
+            zero_weight_vertices: zero,
+        })
+    }
+
+    /// Number of vertices.
+    #[must_use]
+    pub fn vertex_count(&self) -> usize {
+        self.joints.len() / self.per_vertex
+    }
+}
+
+/// One morph target: per-vertex deltas (either may be absent, meaning zero).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MorphTarget {
+    pub position_deltas: Option<Vec<Vec3>>,
+    pub normal_deltas: Option<Vec<Vec3>>,
+}
+
+/// A drawable piece of a mesh.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Primitive {
+    /// Bind-space (mesh-space) positions.
+    pub positions: Vec<Vec3>,
+    pub normals: Option<Vec<Vec3>>,
+    /// Triangle (or line/point) indices; `None` means sequential.
+    pub indices: Option<Vec<u32>>,
+    /// glTF primitive mode (4 = triangles).
+    pub mode: u32,
+    pub influences: Option<Influences>,
+    pub morph_targets: Vec<MorphTarget>,
+}
+
+/// A mesh: primitives that share a morph-weight vector.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    pub name: String,
+    pub primitives: Vec<Primitive>,
+    /// Default morph weights (one per target; empty without targets).
+    pub default_weights: Vec<f32>,
+}
+
+impl Mesh {
+    /// Morph target count (the same for every primitive).
+    #[must_use]
+    pub fn morph_target_count(&self) -> usize {
+        self.primitives.first().map_or(0, |p| p.morph_targets.len())
+    }
+}

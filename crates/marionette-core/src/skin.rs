@@ -1,0 +1,212 @@
+//! Skins and linear-blend skinning.
+//!
+//! The skinning matrix of skin joint `k` is `model[joints[k]] * inverse_bind[k]` (glTF: the
+//! skinned mesh node's own transform does not apply). A vertex is
+//! `v' = Σ wᵢ · palette[jᵢ] · v`; its normal uses the cofactor (inverse transpose up to
+//! scale) of the blended matrix, so non-uniform scale keeps normals perpendicular.
+
+use crate::local_to_model::{check_len, JobError};
+use crate::mesh::Influences;
+use crate::skeleton::JointIndex;
+use glam::{Mat3, Mat4, Vec3, Vec4};
+
+/// A skin: a view of some skeleton joints with their inverse bind matrices.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Skin {
+    pub name: String,
+    /// Skeleton joint of each skin joint.
+    pub joints: Vec<JointIndex>,
+    /// Bind-space → joint-space, one per skin joint.
+    pub inverse_bind: Vec<Mat4>,
+}
+
+/// Why a skin was rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SkinError {
+    #[error("skin '{skin}': joint {index} refers to skeleton joint {joint}, but there are only {count}")]
+    JointOutOfRange {
+        skin: String,
+        index: usize,
+        joint: JointIndex,
+        count: usize,
+    },
+    #[error("skin '{skin}': {matrices} inverse bind matrices for {joints} joints")]
+    MatrixCount {
+        skin: String,
+        matrices: usize,
+        joints: usize,
+    },
+    #[error("skin '{skin}': inverse bind matrix {index} is not finite")]
+    NonFinite { skin: String, index: usize },
+    #[error("skin '{skin}': has no joints")]
+    Empty { skin: String },
+}
+
+impl Skin {
+    /// Validates joints against the skeleton size; missing matrices (`None`) mean identity.
+    pub fn new(
+        name: String,
+        joints: Vec<JointIndex>,
+        inverse_bind: Option<Vec<Mat4>>,
+        joint_count: usize,
+    ) -> Result<Skin, SkinError> {
+        if joints.is_empty() {
+            return Err(SkinError::Empty { skin: name });
+        }
+        if let Some((index, &joint)) = joints
+            .iter()
+            .enumerate()
+            .find(|(_, &j)| j as usize >= joint_count)
+        {
+            return Err(SkinError::JointOutOfRange {
+                skin: name,
+                index,
+                joint,
+                count: joint_count,
+            });
+        }
+        let inverse_bind = inverse_bind.unwrap_or_else(|| vec![Mat4::IDENTITY; joints.len()]);
+        if inverse_bind.len() != joints.len() {
+            return Err(SkinError::MatrixCount {
+                skin: name,
+                matrices: inverse_bind.len(),
+                joints: joints.len(),
+            });
+        }
+        if let Some(index) = inverse_bind.iter().position(|m| !m.is_finite()) {
+            return Err(SkinError::NonFinite { skin: name, index });
+        }
+        Ok(Skin {
+            name,
+            joints,
+            inverse_bind,
+        })
+    }
+
+    /// Writes the matrix palette: `palette[k] = model[joints[k]] * inverse_bind[k]`.
+    pub fn skinning_matrices(&self, model: &[Mat4], palette: &mut [Mat4]) -> Result<(), JobError> {
+        check_len("skinning palette", self.joints.len(), palette.len())?;
+        if let Some(&max) = self.joints.iter().max() {
+            check_len("skinning model matrices", max as usize + 1, model.len())?;
+        }
+        for ((out, &j), ibm) in palette.iter_mut().zip(&self.joints).zip(&self.inverse_bind) {
+            *out = model[j as usize] * *ibm;
+        }
+        Ok(())
+    }
+}
+
+/// Linear-blend skinning of positions and (optionally) normals.
+///
+/// Inputs are bind-space; outputs are in the palette's space (model space). Normals are
+/// normalized. Every influence set is used. Nothing is allocated.
+pub fn skin_vertices(
+    palette: &[Mat4],
+    influences: &Influences,
+    positions: &[Vec3],
+    normals: Option<&[Vec3]>,
+    out_positions: &mut [Vec3],
+    out_normals: Option<&mut [Vec3]>,
+) -> Result<(), JobError> {
+    let n = positions.len();
+    if influences.vertex_count() != n {
+        return Err(JobError::Invalid {
+            what: "skinning influences",
+            reason: format!("{} influence vertices for {n} positions", influences.vertex_count()),
+        });
+    }
+    check_len("skinned positions", n, out_positions.len())?;
+    let palette_len = palette.len();
+    if palette_len == 0 {
+        return Err(JobError::Invalid {
+            what: "skinning palette",
+            reason: "is empty".into(),
+        });
+    }
+    let k = influences.per_vertex;
+    let blend = |v: usize| -> Mat4 {
+        let js = &influences.joints[v * k..(v + 1) * k];
+        let ws = &influences.weights[v * k..(v + 1) * k];
+        let mut cols = [Vec4::ZERO; 4];
+        for (&j, &w) in js.iter().zip(ws) {
+            if w == 0.0 {
+                continue;
+            }
+            let m = &palette[j as usize];
+            cols[0] += m.x_axis * w;
+            cols[1] += m.y_axis * w;
+            cols[2] += m.z_axis * w;
+            cols[3] += m.w_axis * w;
+        }
+        Mat4::from_cols(cols[0], cols[1], cols[2], cols[3])
+    };
+    // Influences with weight 0 are skipped, so only weighted joints must be in the palette.
+    if let Some((&j, _)) = influences
+        .joints
+        .iter()
+        .zip(&influences.weights)
+        .find(|(&j, &w)| w != 0.0 && j as usize >= palette_len)
+    {
+        return Err(JobError::Invalid {
+            what: "skinning influences",
+            reason: format!("joint {j} is past the palette of {palette_len}"),
+        });
+    }
+    match (normals, out_normals) {
+        (Some(normals), Some(out_normals)) => {
+            check_len("skinned normals", n, out_normals.len())?;
+            check_len("normals", n, normals.len())?;
+            for v in 0..n {
+                let m = blend(v);
+                out_positions[v] = m.transform_point3(positions[v]);
+                out_normals[v] = transform_normal(&m, normals[v]);
+            }
+        }
+        _ => {
+            for v in 0..n {
+                out_positions[v] = blend(v).transform_point3(positions[v]);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Transforms a normal by the cofactor matrix of `m`'s upper 3×3 and normalizes it.
+#[inline]
+#[must_use]
+pub fn transform_normal(m: &Mat4, n: Vec3) -> Vec3 {
+    let a = Mat3::from_mat4(*m);
+    let (c0, c1, c2) = (a.x_axis, a.y_axis, a.z_axis);
+    // Cofactor matrix = det · inverse-transpose; its columns are cross products.
+    let cof = Mat3::from_cols(c1.cross(c2), c2.cross(c0), c0.cross(c1));
+    let r = cof * n;
+    let r = if c0.dot(c1.cross(c2)) < 0.0 { -r } else { r };
+    r.normalize_or_zero()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normal_stays_perpendicular_under_non_uniform_scale() {
+        let m = Mat4::from_scale(Vec3::new(4.0, 1.0, 1.0)) * Mat4::from_rotation_z(0.3);
+        // A plane through the origin spanned by u, w with normal n.
+        let (u, w) = (Vec3::new(1.0, 1.0, 0.0), Vec3::Z);
+        let n = u.cross(w).normalize();
+        let n2 = transform_normal(&m, n);
+        assert!(n2.dot(m.transform_vector3(u)).abs() < 1e-5);
+        assert!(n2.dot(m.transform_vector3(w)).abs() < 1e-5);
+        assert!((n2.length() - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn skins_with_blended_matrices() {
+        let palette = [Mat4::from_translation(Vec3::X), Mat4::from_translation(Vec3::Y)];
+        let inf = Influences::new(2, vec![0, 1, 1, 0], vec![0.5, 0.5, 1.0, 0.0], 2).unwrap();
+        let mut out = [Vec3::ZERO; 2];
+        skin_vertices(&palette, &inf, &[Vec3::ZERO, Vec3::Z], None, &mut out, None).unwrap();
+        assert!(out[0].abs_diff_eq(Vec3::new(0.5, 0.5, 0.0), 1e-6));
+        assert!(out[1].abs_diff_eq(Vec3::new(0.0, 1.0, 1.0), 1e-6));
+    }
+}
