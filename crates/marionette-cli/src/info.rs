@@ -1,0 +1,162 @@
+//! `marionette info`.
+
+use crate::load::{load, Asset};
+use marionette_core::Interpolation;
+use serde::Serialize;
+use std::path::Path;
+
+#[derive(Serialize)]
+struct Info {
+    format: &'static str,
+    scenes: usize,
+    nodes: usize,
+    joints: usize,
+    skins: Vec<SkinInfo>,
+    meshes: Vec<MeshInfo>,
+    clips: Vec<ClipInfo>,
+    warnings: Vec<String>,
+}
+
+#[derive(Serialize)]
+struct SkinInfo {
+    index: usize,
+    name: String,
+    joints: usize,
+}
+
+#[derive(Serialize)]
+struct MeshInfo {
+    index: usize,
+    name: Option<String>,
+    primitives: usize,
+    vertices: usize,
+    morph_targets: usize,
+    influences_per_vertex: usize,
+}
+
+#[derive(Serialize)]
+struct ClipInfo {
+    index: usize,
+    name: Option<String>,
+    duration: f32,
+    channels: usize,
+    interpolations: Vec<&'static str>,
+    frame_rate_hz: Option<f32>,
+}
+
+fn collect(asset: &Asset) -> Info {
+    let m = &asset.model;
+    Info {
+        format: asset.format,
+        scenes: asset.scene_count,
+        nodes: asset.node_count,
+        joints: m.skeleton.joint_count(),
+        skins: m
+            .skins
+            .iter()
+            .enumerate()
+            .map(|(index, s)| SkinInfo {
+                index,
+                name: s.name.clone(),
+                joints: s.joints.len(),
+            })
+            .collect(),
+        meshes: m
+            .meshes
+            .iter()
+            .enumerate()
+            .map(|(index, mesh)| MeshInfo {
+                index,
+                name: asset.mesh_names.get(index).cloned().flatten(),
+                primitives: mesh.primitives.len(),
+                vertices: mesh.primitives.iter().map(|p| p.positions.len()).sum(),
+                morph_targets: mesh.morph_target_count(),
+                influences_per_vertex: mesh
+                    .primitives
+                    .iter()
+                    .filter_map(|p| p.influences.as_ref().map(|i| i.per_vertex))
+                    .max()
+                    .unwrap_or(0),
+            })
+            .collect(),
+        clips: m
+            .clips
+            .iter()
+            .enumerate()
+            .map(|(index, c)| {
+                let mut interpolations = Vec::new();
+                for i in [
+                    Interpolation::Step,
+                    Interpolation::Linear,
+                    Interpolation::CubicSpline,
+                ] {
+                    if c.all_interpolations().any(|x| x == i) {
+                        interpolations.push(i.as_str());
+                    }
+                }
+                ClipInfo {
+                    index,
+                    name: asset.clip_names.get(index).cloned().flatten(),
+                    duration: c.duration,
+                    channels: asset
+                        .clip_channels
+                        .get(index)
+                        .copied()
+                        .unwrap_or(c.track_count()),
+                    interpolations,
+                    frame_rate_hz: c.frame_rate_hz,
+                }
+            })
+            .collect(),
+        warnings: asset.warnings.clone(),
+    }
+}
+
+pub fn run(path: &Path, json: bool) -> Result<(), String> {
+    let asset = load(path)?;
+    let info = collect(&asset);
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&info).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    }
+    println!("{} ({})", path.display(), info.format);
+    println!(
+        "  scenes: {}   nodes: {}   joints: {}",
+        info.scenes, info.nodes, info.joints
+    );
+    for s in &info.skins {
+        println!("  skin {}: '{}', {} joints", s.index, s.name, s.joints);
+    }
+    for m in &info.meshes {
+        println!(
+            "  mesh {}: {}, {} primitive(s), {} vertices, {} morph targets, {} influences/vertex",
+            m.index,
+            m.name.as_deref().unwrap_or("(unnamed)"),
+            m.primitives,
+            m.vertices,
+            m.morph_targets,
+            m.influences_per_vertex
+        );
+    }
+    for c in &info.clips {
+        let rate = c
+            .frame_rate_hz
+            .map(|r| format!(", {r} Hz keys"))
+            .unwrap_or_default();
+        println!(
+            "  clip {}: {}, {:.4} s, {} channels, {}{rate}",
+            c.index,
+            c.name.as_deref().unwrap_or("(unnamed)"),
+            c.duration,
+            c.channels,
+            c.interpolations.join("/")
+        );
+    }
+    for w in &info.warnings {
+        println!("  warning: {w}");
+    }
+    Ok(())
+}

@@ -1,0 +1,75 @@
+//! Loading any supported file into a format-neutral [`Asset`].
+
+use marionette_core::{JointIndex, Model};
+use std::path::Path;
+
+/// A node (joint) as the file numbers it.
+pub struct NodeInfo {
+    /// The file's own index (glTF node index, BVH joint order).
+    pub index: usize,
+    pub name: Option<String>,
+    pub joint: JointIndex,
+}
+
+/// A loaded file, whatever its format.
+pub struct Asset {
+    pub format: &'static str,
+    pub model: Model,
+    /// Nodes to report, in the file's order (glTF: those of the default scene).
+    pub nodes: Vec<NodeInfo>,
+    /// File node index of each mesh instance.
+    pub instance_nodes: Vec<usize>,
+    /// Display name of each clip (`None` where the file gives none).
+    pub clip_names: Vec<Option<String>>,
+    /// Channels per clip as the file counts them.
+    pub clip_channels: Vec<usize>,
+    pub scene_count: usize,
+    /// File node count (glTF: all nodes, also those outside the scene).
+    pub node_count: usize,
+    pub mesh_names: Vec<Option<String>>,
+    pub warnings: Vec<String>,
+}
+
+/// Loads a file, choosing the importer by extension. Errors are one line.
+pub fn load(path: &Path) -> Result<Asset, String> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
+    let shown = path.display();
+    match ext.as_str() {
+        "gltf" | "glb" => load_gltf(path).map_err(|e| format!("{shown}: {e}")),
+        other => Err(format!(
+            "{shown}: unsupported file type '{other}' (supported: .gltf, .glb)"
+        )),
+    }
+}
+
+fn load_gltf(path: &Path) -> Result<Asset, marionette_gltf::GltfError> {
+    let g = marionette_gltf::load(path)?;
+    let nodes = g
+        .scene_nodes
+        .iter()
+        .map(|&n| NodeInfo {
+            index: n,
+            name: g.node_names[n].clone(),
+            joint: g.node_to_joint[n],
+        })
+        .collect();
+    let instance_nodes = (0..g.model.instances.len())
+        .map(|i| g.instance_node(i))
+        .collect();
+    Ok(Asset {
+        format: "glTF 2.0",
+        nodes,
+        instance_nodes,
+        clip_names: g.clip_sources.iter().map(|c| c.name.clone()).collect(),
+        clip_channels: g.clip_sources.iter().map(|c| c.channels).collect(),
+        scene_count: g.scene_count,
+        node_count: g.node_names.len(),
+        mesh_names: g.mesh_names.clone(),
+        warnings: g.warnings.clone(),
+        model: g.model,
+    })
+}
