@@ -16,27 +16,38 @@
 //! - Jobs read borrowed inputs and write caller-owned output slices; `run` validates
 //!   and then executes a kernel that never allocates.
 
+pub mod blend;
 pub mod clip;
+pub mod events;
 pub mod frames;
 pub mod hash;
 pub mod local_to_model;
 pub mod mesh;
 pub mod model;
 pub mod morph;
+pub mod playback;
 pub mod sampling;
 pub mod skeleton;
 pub mod skin;
+pub mod time;
 pub mod transform;
 
+pub use blend::{
+    difference_clip, difference_pose, lerp_poses, AdditiveLayer, BlendError, BlendJob, BlendLayer,
+    JointAccum, JointMask, DEFAULT_BLEND_THRESHOLD,
+};
 pub use clip::{Clip, ClipError, Interpolation, MorphWeightsTrack, RotationTrack, Vec3Track};
+pub use events::{ClipEvent, EventError, EventTrack, FiredEvent};
 pub use frames::FrameTiming;
 pub use hash::JointId;
-pub use local_to_model::{LocalToModelJob, JobError};
+pub use local_to_model::{JobError, LocalToModelJob};
 pub use mesh::{InfluenceError, Influences, Mesh, MorphTarget, Primitive};
 pub use model::{DeformScratch, MeshInstance, Model, ModelError, MorphSlot, PoseBuffers};
+pub use playback::{LoopMode, Playback, PlaybackError, PlaybackState};
 pub use sampling::{SamplingContext, SamplingJob};
 pub use skeleton::{JointDef, JointIndex, Skeleton, SkeletonError, NO_PARENT};
 pub use skin::{Skin, SkinError};
+pub use time::{CharacterClock, LocalClock, MasterClock, TimeError};
 pub use transform::Transform;
 
 pub use glam;
