@@ -18,6 +18,7 @@
 
 pub mod blend;
 pub mod clip;
+pub mod crossfade;
 pub mod events;
 pub mod frames;
 pub mod hash;
@@ -29,6 +30,7 @@ pub mod playback;
 pub mod sampling;
 pub mod skeleton;
 pub mod skin;
+pub mod sync;
 pub mod time;
 pub mod transform;
 
@@ -37,6 +39,7 @@ pub use blend::{
     JointAccum, JointMask, DEFAULT_BLEND_THRESHOLD,
 };
 pub use clip::{Clip, ClipError, Interpolation, MorphWeightsTrack, RotationTrack, Vec3Track};
+pub use crossfade::{phase_matched_start_secs, CrossFade, CrossFadeError, FadeCurve};
 pub use events::{ClipEvent, EventError, EventTrack, FiredEvent};
 pub use frames::FrameTiming;
 pub use hash::JointId;
@@ -47,6 +50,9 @@ pub use playback::{LoopMode, Playback, PlaybackError, PlaybackState};
 pub use sampling::{SamplingContext, SamplingJob};
 pub use skeleton::{JointDef, JointIndex, Skeleton, SkeletonError, NO_PARENT};
 pub use skin::{Skin, SkinError};
+pub use sync::{
+    cycle_secs, BlendSpace1D, MarkerSyncGroup, SyncError, SyncGroup, SyncMarkers, SyncedBlendJob,
+};
 pub use time::{CharacterClock, LocalClock, MasterClock, TimeError};
 pub use transform::Transform;
 
