@@ -43,9 +43,17 @@ pub enum ClipError {
     #[error("{track}: has no keys")]
     NoKeys { track: String },
     #[error("{track}: key {key} time {time} is not finite")]
-    NonFiniteTime { track: String, key: usize, time: f32 },
+    NonFiniteTime {
+        track: String,
+        key: usize,
+        time: f32,
+    },
     #[error("{track}: key {key} time {time} is negative")]
-    NegativeTime { track: String, key: usize, time: f32 },
+    NegativeTime {
+        track: String,
+        key: usize,
+        time: f32,
+    },
     #[error("{track}: key {key} time {time} is before key {prev} time {prev_time} (times must not decrease)")]
     DecreasingTime {
         track: String,
@@ -303,7 +311,11 @@ impl Clip {
     }
 
     /// Checks that every track targets an existing joint or morph slot with the right width.
-    pub fn check_targets(&self, joint_count: usize, slot_widths: &[usize]) -> Result<(), ClipError> {
+    pub fn check_targets(
+        &self,
+        joint_count: usize,
+        slot_widths: &[usize],
+    ) -> Result<(), ClipError> {
         let joints = self
             .translations
             .iter()

@@ -117,7 +117,10 @@ mod tests {
     #[test]
     fn detects_regular_grids_only() {
         let regular: Vec<f32> = (0..25).map(|i| i as f32 / 24.0).collect();
-        assert_eq!(detect_frame_rate([regular.as_slice()].into_iter()), Some(24.0));
+        assert_eq!(
+            detect_frame_rate([regular.as_slice()].into_iter()),
+            Some(24.0)
+        );
         let irregular = [0.0, 0.1, 0.25, 0.27];
         assert_eq!(detect_frame_rate([irregular.as_slice()].into_iter()), None);
     }

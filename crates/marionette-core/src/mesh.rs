@@ -28,7 +28,9 @@ pub enum InfluenceError {
     },
     #[error("vertex {vertex}: weight {weight} is not a finite non-negative number")]
     BadWeight { vertex: usize, weight: f32 },
-    #[error("{joints} joint indices and {weights} weights do not make whole vertices of {per_vertex}")]
+    #[error(
+        "{joints} joint indices and {weights} weights do not make whole vertices of {per_vertex}"
+    )]
     Shape {
         joints: usize,
         weights: usize,
@@ -61,7 +63,10 @@ impl Influences {
             let mut sum = 0.0f32;
             for (&j, &w) in js.iter().zip(ws.iter()) {
                 if !(w.is_finite() && w >= 0.0) {
-                    return Err(InfluenceError::BadWeight { vertex: v, weight: w });
+                    return Err(InfluenceError::BadWeight {
+                        vertex: v,
+                        weight: w,
+                    });
                 }
                 // Only influences that count must name a real joint (exporters pad with 0).
                 if w > 0.0 && j as usize >= joint_count {

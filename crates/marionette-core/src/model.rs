@@ -132,7 +132,10 @@ impl Model {
         if rest_weights.len() != total as usize {
             return Err(ModelError::Instance {
                 instance: 0,
-                reason: format!("{} rest weights for {total} slot weights", rest_weights.len()),
+                reason: format!(
+                    "{} rest weights for {total} slot weights",
+                    rest_weights.len()
+                ),
             });
         }
         let widths: Vec<usize> = morph_slots.iter().map(|s| s.count as usize).collect();
@@ -230,8 +233,16 @@ impl Model {
 
     /// Copies the rest pose and rest weights into the buffers.
     pub fn reset_to_rest(&self, buffers: &mut PoseBuffers) -> Result<(), JobError> {
-        crate::local_to_model::check_len("pose local", self.rest_local().len(), buffers.local.len())?;
-        crate::local_to_model::check_len("pose weights", self.rest_weights.len(), buffers.weights.len())?;
+        crate::local_to_model::check_len(
+            "pose local",
+            self.rest_local().len(),
+            buffers.local.len(),
+        )?;
+        crate::local_to_model::check_len(
+            "pose weights",
+            self.rest_weights.len(),
+            buffers.weights.len(),
+        )?;
         buffers.local[..self.rest_local().len()].copy_from_slice(self.rest_local());
         buffers.weights[..self.rest_weights.len()].copy_from_slice(&self.rest_weights);
         Ok(())
@@ -246,7 +257,11 @@ impl Model {
             output: &mut buffers.model,
         }
         .run()?;
-        crate::local_to_model::check_len("pose palettes", self.skins.len(), buffers.palettes.len())?;
+        crate::local_to_model::check_len(
+            "pose palettes",
+            self.skins.len(),
+            buffers.palettes.len(),
+        )?;
         for (skin, palette) in self.skins.iter().zip(buffers.palettes.iter_mut()) {
             skin.skinning_matrices(&buffers.model, palette)?;
         }

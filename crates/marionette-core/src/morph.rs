@@ -25,12 +25,18 @@ pub fn apply_morph_targets(
         });
     }
     for (i, t) in targets.iter().enumerate() {
-        for (what, deltas) in [("position", &t.position_deltas), ("normal", &t.normal_deltas)] {
+        for (what, deltas) in [
+            ("position", &t.position_deltas),
+            ("normal", &t.normal_deltas),
+        ] {
             if let Some(d) = deltas {
                 if d.len() != n {
                     return Err(JobError::Invalid {
                         what: "morph target",
-                        reason: format!("target {i} has {} {what} deltas for {n} vertices", d.len()),
+                        reason: format!(
+                            "target {i} has {} {what} deltas for {n} vertices",
+                            d.len()
+                        ),
                     });
                 }
             }

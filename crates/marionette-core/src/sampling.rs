@@ -205,7 +205,14 @@ fn sample_value<V: Interpolate>(track: &Track<V>, t: f32, cursor: &mut u32) -> V
                 v[3 * k + 1]
             } else {
                 let dt = track.times[k + 1] - track.times[k];
-                V::hermite(v[3 * k + 1], v[3 * k + 2], v[3 * k + 4], v[3 * k + 3], dt, loc.alpha)
+                V::hermite(
+                    v[3 * k + 1],
+                    v[3 * k + 2],
+                    v[3 * k + 4],
+                    v[3 * k + 3],
+                    dt,
+                    loc.alpha,
+                )
             }
         }
     }
@@ -279,7 +286,11 @@ impl SamplingJob<'_> {
                 reason: format!("{} is not finite", self.time),
             });
         }
-        check_len("sampling context", self.clip.track_count(), self.context.len())?;
+        check_len(
+            "sampling context",
+            self.clip.track_count(),
+            self.context.len(),
+        )?;
         let max_joint = self
             .clip
             .translations
@@ -298,7 +309,11 @@ impl SamplingJob<'_> {
                     reason: format!("no offset for morph slot {}", w.target),
                 });
             };
-            check_len("sampling output weights", offset as usize + w.width, self.weights.len())?;
+            check_len(
+                "sampling output weights",
+                offset as usize + w.width,
+                self.weights.len(),
+            )?;
         }
         Ok(())
     }
@@ -320,7 +335,12 @@ impl SamplingJob<'_> {
         }
         for (track, cursor) in clip.weights.iter().zip(cursors) {
             let offset = self.weight_offsets[track.target as usize] as usize;
-            sample_wide(track, t, cursor, &mut self.weights[offset..offset + track.width]);
+            sample_wide(
+                track,
+                t,
+                cursor,
+                &mut self.weights[offset..offset + track.width],
+            );
         }
         Ok(())
     }
@@ -334,14 +354,38 @@ mod tests {
     fn locate_clamps_and_finds_intervals() {
         let times = [0.0, 1.0, 2.0, 4.0];
         let mut c = 0;
-        assert_eq!(locate_key(&times, -1.0, &mut c), KeyLocation { key: 0, alpha: 0.0 });
-        assert_eq!(locate_key(&times, 0.5, &mut c), KeyLocation { key: 0, alpha: 0.5 });
-        assert_eq!(locate_key(&times, 1.0, &mut c), KeyLocation { key: 1, alpha: 0.0 });
-        assert_eq!(locate_key(&times, 3.0, &mut c), KeyLocation { key: 2, alpha: 0.5 });
-        assert_eq!(locate_key(&times, 4.0, &mut c), KeyLocation { key: 3, alpha: 0.0 });
-        assert_eq!(locate_key(&times, 9.0, &mut c), KeyLocation { key: 3, alpha: 0.0 });
+        assert_eq!(
+            locate_key(&times, -1.0, &mut c),
+            KeyLocation { key: 0, alpha: 0.0 }
+        );
+        assert_eq!(
+            locate_key(&times, 0.5, &mut c),
+            KeyLocation { key: 0, alpha: 0.5 }
+        );
+        assert_eq!(
+            locate_key(&times, 1.0, &mut c),
+            KeyLocation { key: 1, alpha: 0.0 }
+        );
+        assert_eq!(
+            locate_key(&times, 3.0, &mut c),
+            KeyLocation { key: 2, alpha: 0.5 }
+        );
+        assert_eq!(
+            locate_key(&times, 4.0, &mut c),
+            KeyLocation { key: 3, alpha: 0.0 }
+        );
+        assert_eq!(
+            locate_key(&times, 9.0, &mut c),
+            KeyLocation { key: 3, alpha: 0.0 }
+        );
         // Backwards jump from the end falls back to binary search.
-        assert_eq!(locate_key(&times, 0.25, &mut c), KeyLocation { key: 0, alpha: 0.25 });
+        assert_eq!(
+            locate_key(&times, 0.25, &mut c),
+            KeyLocation {
+                key: 0,
+                alpha: 0.25
+            }
+        );
     }
 
     #[test]
@@ -351,7 +395,10 @@ mod tests {
         for step in 0..2000 {
             let t = (step as f32 * 0.0137) % 40.0;
             let mut cold = 0;
-            assert_eq!(locate_key(&times, t, &mut warm), locate_key(&times, t, &mut cold));
+            assert_eq!(
+                locate_key(&times, t, &mut warm),
+                locate_key(&times, t, &mut cold)
+            );
         }
     }
 

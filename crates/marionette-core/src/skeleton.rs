@@ -259,8 +259,8 @@ mod tests {
 
     #[test]
     fn rejects_cycles_naming_the_joint() {
-        let err = Skeleton::new(&[def("r", None), def("x", Some(2)), def("y", Some(1))])
-            .unwrap_err();
+        let err =
+            Skeleton::new(&[def("r", None), def("x", Some(2)), def("y", Some(1))]).unwrap_err();
         match &err {
             SkeletonError::Cycle { joint, .. } => assert!(*joint == 1 || *joint == 2),
             other => panic!("{other:?}"),
@@ -273,11 +273,17 @@ mod tests {
     #[test]
     fn rejects_out_of_range_and_non_finite() {
         let err = Skeleton::new(&[def("a", Some(7))]).unwrap_err();
-        assert!(matches!(err, SkeletonError::ParentOutOfRange { parent: 7, .. }));
+        assert!(matches!(
+            err,
+            SkeletonError::ParentOutOfRange { parent: 7, .. }
+        ));
         let mut bad = def("nan", None);
         bad.rest.translation.x = f32::NAN;
         let err = Skeleton::new(&[bad]).unwrap_err();
-        assert_eq!(err.to_string(), "joint 0 ('nan'): rest pose has a non-finite value");
+        assert_eq!(
+            err.to_string(),
+            "joint 0 ('nan'): rest pose has a non-finite value"
+        );
     }
 
     #[test]

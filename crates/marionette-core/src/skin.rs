@@ -23,7 +23,9 @@ pub struct Skin {
 /// Why a skin was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SkinError {
-    #[error("skin '{skin}': joint {index} refers to skeleton joint {joint}, but there are only {count}")]
+    #[error(
+        "skin '{skin}': joint {index} refers to skeleton joint {joint}, but there are only {count}"
+    )]
     JointOutOfRange {
         skin: String,
         index: usize,
@@ -112,7 +114,10 @@ pub fn skin_vertices(
     if influences.vertex_count() != n {
         return Err(JobError::Invalid {
             what: "skinning influences",
-            reason: format!("{} influence vertices for {n} positions", influences.vertex_count()),
+            reason: format!(
+                "{} influence vertices for {n} positions",
+                influences.vertex_count()
+            ),
         });
     }
     check_len("skinned positions", n, out_positions.len())?;
@@ -202,7 +207,10 @@ mod tests {
 
     #[test]
     fn skins_with_blended_matrices() {
-        let palette = [Mat4::from_translation(Vec3::X), Mat4::from_translation(Vec3::Y)];
+        let palette = [
+            Mat4::from_translation(Vec3::X),
+            Mat4::from_translation(Vec3::Y),
+        ];
         let inf = Influences::new(2, vec![0, 1, 1, 0], vec![0.5, 0.5, 1.0, 0.0], 2).unwrap();
         let mut out = [Vec3::ZERO; 2];
         skin_vertices(&palette, &inf, &[Vec3::ZERO, Vec3::Z], None, &mut out, None).unwrap();
