@@ -15,9 +15,11 @@ mod accessor;
 mod container;
 mod error;
 mod import;
+pub mod material;
 
 pub use error::GltfError;
 pub use import::{ClipSource, GltfAsset};
+pub use material::{load_materials, EncodedImage, Materials, PrimitiveMaterial};
 
 use std::path::Path;
 
