@@ -18,6 +18,7 @@
 
 pub mod blend;
 pub mod clip;
+pub mod compress;
 pub mod crossfade;
 pub mod events;
 pub mod frames;
