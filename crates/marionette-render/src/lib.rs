@@ -44,6 +44,7 @@ mod output;
 mod overlay;
 mod renderer;
 mod scene;
+pub mod shapes;
 
 pub use camera::{clip_bounds, pose_bounds, Aabb, Camera};
 pub use error::{RenderError, DRIVER_HINT};
