@@ -30,7 +30,12 @@ fn info_json_lists_clips() {
     let (code, out, err) = run(&["info", &asset("Fox.glb"), "--json"]);
     assert_eq!(code, 0, "{err}");
     let v: Value = serde_json::from_str(&out).unwrap();
-    let names: Vec<&str> = v["clips"].as_array().unwrap().iter().map(|c| c["name"].as_str().unwrap()).collect();
+    let names: Vec<&str> = v["clips"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
     assert_eq!(names, ["Survey", "Walk", "Run"]);
     assert!((v["clips"][1]["duration"].as_f64().unwrap() - 0.7083).abs() < 1e-3);
     assert_eq!(v["skins"][0]["joints"], 24);
@@ -41,14 +46,24 @@ fn info_json_lists_clips() {
 /// bounding-box diagonal, for world matrices and skinned positions.
 #[test]
 fn sample_json_matches_three_reference() {
-    let reference: Value =
-        serde_json::from_str(&std::fs::read_to_string(assets().join("reference/three/gltf/Fox.glb.json")).unwrap()).unwrap();
+    let reference: Value = serde_json::from_str(
+        &std::fs::read_to_string(assets().join("reference/three/gltf/Fox.glb.json")).unwrap(),
+    )
+    .unwrap();
     let clip = &reference["clips"][1];
     assert_eq!(clip["name"], "Walk");
     let bbox = reference["bbox_diagonal"].as_f64().unwrap();
     let sample = &clip["samples"][3];
     let t = sample["t"].as_f64().unwrap();
-    let (code, out, err) = run(&["sample", &asset("Fox.glb"), "--clip", "Walk", "--time", &t.to_string(), "--json"]);
+    let (code, out, err) = run(&[
+        "sample",
+        &asset("Fox.glb"),
+        "--clip",
+        "Walk",
+        "--time",
+        &t.to_string(),
+        "--json",
+    ]);
     assert_eq!(code, 0, "{err}");
     let v: Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["clip"]["index"], 1);
@@ -60,7 +75,8 @@ fn sample_json_matches_three_reference() {
         let ours = node["world"].as_array().unwrap();
         assert_eq!(ours.len(), 16);
         for c in 12..15 {
-            let d = (ours[c].as_f64().unwrap() - sample["node_world"][i][c].as_f64().unwrap()).abs();
+            let d =
+                (ours[c].as_f64().unwrap() - sample["node_world"][i][c].as_f64().unwrap()).abs();
             assert!(d <= 1e-5 * bbox, "node {i} component {c}: {d}");
         }
         assert_eq!(node["translation"].as_array().unwrap().len(), 3);
@@ -76,7 +92,10 @@ fn sample_json_matches_three_reference() {
     for (k, idx) in prim["indices"].as_array().unwrap().iter().enumerate() {
         let p = &positions[idx.as_u64().unwrap() as usize];
         let d: f64 = (0..3)
-            .map(|c| (p[c].as_f64().unwrap() - sample["positions"][0][3 * k + c].as_f64().unwrap()).powi(2))
+            .map(|c| {
+                (p[c].as_f64().unwrap() - sample["positions"][0][3 * k + c].as_f64().unwrap())
+                    .powi(2)
+            })
             .sum::<f64>()
             .sqrt();
         assert!(d <= 1e-5 * bbox, "vertex {idx}: {d}");
@@ -85,12 +104,34 @@ fn sample_json_matches_three_reference() {
 
 #[test]
 fn sample_rest_pose_and_morph_weights() {
-    let (code, out, err) = run(&["sample", &asset("AnimatedMorphCube.glb"), "--time", "0", "--json"]);
+    let (code, out, err) = run(&[
+        "sample",
+        &asset("AnimatedMorphCube.glb"),
+        "--time",
+        "0",
+        "--json",
+    ]);
     assert_eq!(code, 0, "{err}");
     let v: Value = serde_json::from_str(&out).unwrap();
     assert!(v["clip"].is_null());
-    assert_eq!(v["samples"][0]["weights"][0]["weights"].as_array().unwrap().len(), 2);
-    let (code, out, _) = run(&["sample", &asset("AnimatedMorphCube.glb"), "--clip", "0", "--time", "1.0", "--time", "99", "--json"]);
+    assert_eq!(
+        v["samples"][0]["weights"][0]["weights"]
+            .as_array()
+            .unwrap()
+            .len(),
+        2
+    );
+    let (code, out, _) = run(&[
+        "sample",
+        &asset("AnimatedMorphCube.glb"),
+        "--clip",
+        "0",
+        "--time",
+        "1.0",
+        "--time",
+        "99",
+        "--json",
+    ]);
     assert_eq!(code, 0);
     let v: Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["samples"].as_array().unwrap().len(), 2);
@@ -106,10 +147,33 @@ fn assert_one_line_error(args: &[&str], needle: &str) {
 
 #[test]
 fn errors_are_one_line_with_exit_status_1() {
-    assert_one_line_error(&["sample", &asset("Fox.glb"), "--clip", "Gallop", "--time", "0"], "no clip 'Gallop'");
-    assert_one_line_error(&["sample", &asset("MorphPrimitivesTest.glb"), "--clip", "0", "--time", "0"], "no animations");
+    assert_one_line_error(
+        &[
+            "sample",
+            &asset("Fox.glb"),
+            "--clip",
+            "Gallop",
+            "--time",
+            "0",
+        ],
+        "no clip 'Gallop'",
+    );
+    assert_one_line_error(
+        &[
+            "sample",
+            &asset("MorphPrimitivesTest.glb"),
+            "--clip",
+            "0",
+            "--time",
+            "0",
+        ],
+        "no animations",
+    );
     assert_one_line_error(&["info", "/nonexistent/file.glb"], "/nonexistent/file.glb");
-    assert_one_line_error(&["info", &assets().join("SOURCES.md").display().to_string()], "unsupported file type");
+    assert_one_line_error(
+        &["info", &assets().join("SOURCES.md").display().to_string()],
+        "unsupported file type",
+    );
     let dir = std::env::temp_dir().join(format!("marionette-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let truncated = dir.join("truncated.glb");
@@ -118,5 +182,8 @@ fn errors_are_one_line_with_exit_status_1() {
     assert_one_line_error(&["info", &truncated.display().to_string()], "truncated");
     let bad_json = dir.join("bad.gltf");
     std::fs::write(&bad_json, b"{\"asset\": ").unwrap();
-    assert_one_line_error(&["sample", &bad_json.display().to_string(), "--time", "0"], "invalid JSON");
+    assert_one_line_error(
+        &["sample", &bad_json.display().to_string(), "--time", "0"],
+        "invalid JSON",
+    );
 }

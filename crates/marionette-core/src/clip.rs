@@ -237,7 +237,7 @@ impl RotationTrack {
                 });
             }
             if len.is_finite() {
-                *q = *q / len;
+                *q /= len;
             }
         }
         Track::new(label, target, interpolation, times, values, 1)

@@ -46,7 +46,10 @@ impl Influences {
         mut weights: Vec<f32>,
         joint_count: usize,
     ) -> Result<Self, InfluenceError> {
-        if per_vertex == 0 || joints.len() != weights.len() || joints.len() % per_vertex != 0 {
+        if per_vertex == 0
+            || joints.len() != weights.len()
+            || !joints.len().is_multiple_of(per_vertex)
+        {
             return Err(InfluenceError::Shape {
                 joints: joints.len(),
                 weights: weights.len(),

@@ -3,7 +3,9 @@
 use glam::{Mat4, Quat, Vec3};
 use marionette_core::clip::Track;
 use marionette_core::local_to_model::local_to_model;
-use marionette_core::{Clip, Interpolation, JointDef, Skeleton, SamplingContext, SamplingJob, Transform};
+use marionette_core::{
+    Clip, Interpolation, JointDef, SamplingContext, SamplingJob, Skeleton, Transform,
+};
 use proptest::prelude::*;
 
 fn quat() -> impl Strategy<Value = Quat> {

@@ -12,7 +12,9 @@ use std::hint::black_box;
 use std::path::PathBuf;
 
 fn asset(name: &str) -> marionette_gltf::GltfAsset {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets").join(name);
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets")
+        .join(name);
     marionette_gltf::load(&path).unwrap()
 }
 
@@ -54,29 +56,49 @@ fn pipeline(c: &mut Criterion) {
         let mut out = vec![Mat4::IDENTITY; joints];
         group.bench_function(BenchmarkId::new("local_to_model", joints), |b| {
             b.iter(|| {
-                local_to_model(model.skeleton.parents(), black_box(&buffers.local), Mat4::IDENTITY, &mut out);
+                local_to_model(
+                    model.skeleton.parents(),
+                    black_box(&buffers.local),
+                    Mat4::IDENTITY,
+                    &mut out,
+                );
                 black_box(&out);
             })
         });
         let skin = &model.skins[0];
         let mut palette = vec![Mat4::IDENTITY; skin.joints.len()];
         group.throughput(Throughput::Elements(skin.joints.len() as u64));
-        group.bench_function(BenchmarkId::new("skinning_matrices", skin.joints.len()), |b| {
-            b.iter(|| {
-                skin.skinning_matrices(black_box(&out), &mut palette).unwrap();
-                black_box(&palette);
-            })
-        });
+        group.bench_function(
+            BenchmarkId::new("skinning_matrices", skin.joints.len()),
+            |b| {
+                b.iter(|| {
+                    skin.skinning_matrices(black_box(&out), &mut palette)
+                        .unwrap();
+                    black_box(&palette);
+                })
+            },
+        );
         let inst = model.instances.iter().find(|i| i.skin.is_some()).unwrap();
         let prim = &model.meshes[inst.mesh].primitives[0];
         let influences = prim.influences.as_ref().unwrap();
-        let normals = prim.normals.clone().unwrap_or_else(|| vec![Vec3::Y; prim.positions.len()]);
+        let normals = prim
+            .normals
+            .clone()
+            .unwrap_or_else(|| vec![Vec3::Y; prim.positions.len()]);
         let n = prim.positions.len();
         let (mut pos, mut nrm) = (vec![Vec3::ZERO; n], vec![Vec3::ZERO; n]);
         group.throughput(Throughput::Elements(n as u64));
         group.bench_function(BenchmarkId::new("skin_vertices_pos_normals", n), |b| {
             b.iter(|| {
-                skin_vertices(&palette, influences, &prim.positions, Some(&normals), &mut pos, Some(&mut nrm)).unwrap();
+                skin_vertices(
+                    &palette,
+                    influences,
+                    &prim.positions,
+                    Some(&normals),
+                    &mut pos,
+                    Some(&mut nrm),
+                )
+                .unwrap();
                 black_box(&pos);
             })
         });

@@ -164,16 +164,29 @@ struct Window<'a> {
     stride: usize,
 }
 
+/// Where elements sit in a buffer view: `count` elements of `size` bytes from `offset`;
+/// `packed` ignores the view's stride (sparse data is always tightly packed).
+struct Elements {
+    view: usize,
+    offset: usize,
+    count: usize,
+    size: usize,
+    packed: bool,
+}
+
 fn view_window<'a>(
     root: &Root,
     buffers: &'a [Vec<u8>],
-    view_index: usize,
-    offset: usize,
-    count: usize,
-    elem_size: usize,
-    tightly_packed: bool,
+    e: Elements,
     err: &dyn Fn(String) -> GltfError,
 ) -> Result<Window<'a>, GltfError> {
+    let Elements {
+        view: view_index,
+        offset,
+        count,
+        size: elem_size,
+        packed: tightly_packed,
+    } = e;
     let view = root
         .buffer_views
         .get(view_index)
@@ -289,21 +302,19 @@ fn read_generic<T: Copy + Default>(
     let mut values = vec![T::default(); count * dims];
     if let Some(view) = acc.buffer_view {
         let offset = acc.byte_offset.map_or(0, |o| o.0) as usize;
-        if offset % csize != 0 {
+        if !offset.is_multiple_of(csize) {
             return Err(err(format!(
                 "byte offset {offset} is not a multiple of the component size {csize}"
             )));
         }
-        let w = view_window(
-            root,
-            buffers,
-            view.value(),
+        let elements = Elements {
+            view: view.value(),
             offset,
             count,
-            elem_size,
-            false,
-            &err,
-        )?;
+            size: elem_size,
+            packed: false,
+        };
+        let w = view_window(root, buffers, elements, &err)?;
         for e in 0..count {
             let base = e * w.stride;
             for (k, &o) in offsets.iter().enumerate() {
@@ -330,26 +341,22 @@ fn read_generic<T: Copy + Default>(
             return Err(err("sparse indices must be unsigned integers".into()));
         }
         let isize_ = component_size(ic);
-        let iw = view_window(
-            root,
-            buffers,
-            sparse.indices.buffer_view.value(),
-            sparse.indices.byte_offset.0 as usize,
-            n,
-            isize_,
-            true,
-            &err,
-        )?;
-        let vw = view_window(
-            root,
-            buffers,
-            sparse.values.buffer_view.value(),
-            sparse.values.byte_offset.0 as usize,
-            n,
-            elem_size,
-            true,
-            &err,
-        )?;
+        let indices = Elements {
+            view: sparse.indices.buffer_view.value(),
+            offset: sparse.indices.byte_offset.0 as usize,
+            count: n,
+            size: isize_,
+            packed: true,
+        };
+        let iw = view_window(root, buffers, indices, &err)?;
+        let value_elements = Elements {
+            view: sparse.values.buffer_view.value(),
+            offset: sparse.values.byte_offset.0 as usize,
+            count: n,
+            size: elem_size,
+            packed: true,
+        };
+        let vw = view_window(root, buffers, value_elements, &err)?;
         let mut prev: Option<usize> = None;
         for s in 0..n {
             let target = decode_uint(&iw.bytes[s * isize_..(s + 1) * isize_], ic) as usize;

@@ -477,13 +477,15 @@ impl Importer<'_> {
             let primitive = self.primitive(m, p, prim)?;
             match targets {
                 None => targets = Some(primitive.morph_targets.len()),
-                Some(t) if t != primitive.morph_targets.len() => return Err(GltfError::Mesh {
-                    mesh: m,
-                    reason: format!(
+                Some(t) if t != primitive.morph_targets.len() => {
+                    return Err(GltfError::Mesh {
+                        mesh: m,
+                        reason: format!(
                         "morph target count mismatch: primitive 0 has {t}, primitive {p} has {}",
                         primitive.morph_targets.len()
                     ),
-                }),
+                    })
+                }
                 Some(_) => {}
             }
             primitives.push(primitive);

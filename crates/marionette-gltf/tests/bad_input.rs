@@ -17,11 +17,11 @@ fn split_glb(bytes: &[u8]) -> (Value, Vec<u8>) {
 /// Builds a GLB from JSON and a binary chunk.
 fn make_glb(json: &Value, bin: &[u8]) -> Vec<u8> {
     let mut j = serde_json::to_vec(json).unwrap();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut b = bin.to_vec();
-    while b.len() % 4 != 0 {
+    while !b.len().is_multiple_of(4) {
         b.push(0);
     }
     let total = 12 + 8 + j.len() + 8 + b.len();
@@ -55,7 +55,8 @@ fn error_of(name: &str, mutate: impl FnOnce(&mut Value, &mut Vec<u8>)) -> (GltfE
 fn accessor_offset(json: &Value, a: usize) -> usize {
     let acc = &json["accessors"][a];
     let view = &json["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
-    view["byteOffset"].as_u64().unwrap_or(0) as usize + acc["byteOffset"].as_u64().unwrap_or(0) as usize
+    view["byteOffset"].as_u64().unwrap_or(0) as usize
+        + acc["byteOffset"].as_u64().unwrap_or(0) as usize
 }
 
 #[test]
@@ -92,7 +93,10 @@ fn accessor_out_of_bounds() {
         j["accessors"][0]["count"] = json!(1u64 << 31);
     });
     assert!(matches!(err, GltfError::Accessor { index: 0, .. }), "{msg}");
-    assert!(msg.contains("accessor 0") && msg.contains("elements"), "{msg}");
+    assert!(
+        msg.contains("accessor 0") && msg.contains("elements"),
+        "{msg}"
+    );
     let (err, msg) = error_of("RiggedSimple.glb", |j, _| {
         let c = j["accessors"][0]["count"].as_u64().unwrap();
         j["accessors"][0]["count"] = json!(c + 50);
@@ -118,7 +122,10 @@ fn nan_and_decreasing_key_times() {
         let t5: [u8; 4] = bin[at + 20..at + 24].try_into().unwrap();
         bin[at + 8..at + 12].copy_from_slice(&t5);
     });
-    assert!(msg.contains("animation 0") && msg.contains("key 3") && msg.contains("before key 2"), "{msg}");
+    assert!(
+        msg.contains("animation 0") && msg.contains("key 3") && msg.contains("before key 2"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -130,8 +137,14 @@ fn joint_cycle() {
         let child = nodes[root]["children"][0].as_u64().unwrap() as usize;
         nodes[child]["children"] = json!([root]);
     });
-    assert!(matches!(err, GltfError::Hierarchy(_) | GltfError::Node { .. }), "{msg}");
-    assert!(msg.contains("cycle") || msg.contains("two parents"), "{msg}");
+    assert!(
+        matches!(err, GltfError::Hierarchy(_) | GltfError::Node { .. }),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("cycle") || msg.contains("two parents"),
+        "{msg}"
+    );
     // A pure cycle with no other parent: 3 → 4 → 3.
     let (err, msg) = error_of("RiggedSimple.glb", |j, _| {
         let nodes = j["nodes"].as_array_mut().unwrap();
@@ -167,7 +180,10 @@ fn morph_target_count_mismatch() {
     let (_, msg) = error_of("AnimatedMorphCube.glb", |j, _| {
         j["nodes"][0]["weights"] = json!([0.5]);
     });
-    assert!(msg.contains("node 0") && msg.contains("morph targets"), "{msg}");
+    assert!(
+        msg.contains("node 0") && msg.contains("morph targets"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -184,10 +200,18 @@ fn wrong_cubicspline_output_count_and_vec3_rotation() {
     let (_, msg) = error_of("RiggedSimple.glb", |j, _| {
         j["animations"][0]["samplers"][0]["interpolation"] = json!("CUBICSPLINE");
     });
-    assert!(msg.contains("animation 0 channel") && msg.contains("CUBICSPLINE"), "{msg}");
+    assert!(
+        msg.contains("animation 0 channel") && msg.contains("CUBICSPLINE"),
+        "{msg}"
+    );
     let (_, msg) = error_of("RiggedSimple.glb", |j, _| {
         let anim = &j["animations"][0];
-        let ch = anim["channels"].as_array().unwrap().iter().position(|c| c["target"]["path"] == "rotation").unwrap();
+        let ch = anim["channels"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|c| c["target"]["path"] == "rotation")
+            .unwrap();
         let sampler = anim["channels"][ch]["sampler"].as_u64().unwrap() as usize;
         let out = anim["samplers"][sampler]["output"].as_u64().unwrap() as usize;
         j["accessors"][out]["type"] = json!("VEC3");
@@ -210,7 +234,14 @@ fn unsupported_extensions() {
     json["animations"][0]["channels"][0]["target"] = json!({"path": "pointer", "extensions": {"KHR_animation_pointer": {"pointer": "/nodes/0/translation"}}});
     json["extensionsUsed"] = json!(["KHR_animation_pointer"]);
     let asset = load_slice(&make_glb(&json, &bin), None).unwrap();
-    assert!(asset.warnings.iter().any(|w| w.contains("KHR_animation_pointer")), "{:?}", asset.warnings);
+    assert!(
+        asset
+            .warnings
+            .iter()
+            .any(|w| w.contains("KHR_animation_pointer")),
+        "{:?}",
+        asset.warnings
+    );
     assert_eq!(asset.clip_sources[0].skipped_channels, 1);
 }
 
@@ -218,7 +249,10 @@ fn unsupported_extensions() {
 fn missing_external_buffer() {
     let text = std::fs::read(assets().join("gltf/SimpleSkin/SimpleSkin.gltf")).unwrap();
     let err = load_slice(&text, Some(std::path::Path::new("/nonexistent"))).unwrap_err();
-    assert!(err.to_string().starts_with("buffer 0: /nonexistent/"), "{err}");
+    assert!(
+        err.to_string().starts_with("buffer 0: /nonexistent/"),
+        "{err}"
+    );
 }
 
 proptest! {

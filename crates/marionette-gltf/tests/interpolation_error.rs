@@ -15,9 +15,23 @@ use marionette_core::Interpolation;
 /// Rotation angle between two unit quaternions, robust for tiny angles (f64, atan2 form).
 fn angle_between(p: glam::Quat, q: glam::Quat) -> f32 {
     let (p, q) = (p.to_array().map(f64::from), q.to_array().map(f64::from));
-    let sign = if p.iter().zip(&q).map(|(a, b)| a * b).sum::<f64>() < 0.0 { -1.0 } else { 1.0 };
-    let diff: f64 = p.iter().zip(&q).map(|(a, b)| (a - sign * b).powi(2)).sum::<f64>().sqrt();
-    let sum: f64 = p.iter().zip(&q).map(|(a, b)| (a + sign * b).powi(2)).sum::<f64>().sqrt();
+    let sign = if p.iter().zip(&q).map(|(a, b)| a * b).sum::<f64>() < 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    let diff: f64 = p
+        .iter()
+        .zip(&q)
+        .map(|(a, b)| (a - sign * b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let sum: f64 = p
+        .iter()
+        .zip(&q)
+        .map(|(a, b)| (a + sign * b).powi(2))
+        .sum::<f64>()
+        .sqrt();
     (4.0 * diff.atan2(sum)) as f32
 }
 
@@ -48,18 +62,26 @@ fn nlerp_error_on_bundled_assets() {
         }
         let (mut worst_angle, mut worst_disp, mut intervals) = (0.0f32, 0.0f32, 0usize);
         for clip in &asset.model.clips {
-            for track in clip.rotations.iter().filter(|t| t.interpolation == Interpolation::Linear) {
+            for track in clip
+                .rotations
+                .iter()
+                .filter(|t| t.interpolation == Interpolation::Linear)
+            {
                 for k in 0..track.values.len().saturating_sub(1) {
                     let (a, b) = (track.values[k], track.values[k + 1]);
                     // Arc between the keys on the 4D sphere (rotation angle is twice this).
                     let phi = a.dot(b).abs().min(1.0).acos() as f64;
                     for alpha in [0.25f32, 0.5, 0.75] {
-                        let angle = angle_between(slerp_shortest(a, b, alpha), nlerp_shortest(a, b, alpha));
+                        let angle =
+                            angle_between(slerp_shortest(a, b, alpha), nlerp_shortest(a, b, alpha));
                         // Analytic: nlerp lands at arc atan2(α·sin φ, 1 − α + α·cos φ), slerp at α·φ.
                         let al = alpha as f64;
                         let nl = (al * phi.sin()).atan2(1.0 - al + al * phi.cos());
                         let expected = 2.0 * (nl - al * phi).abs();
-                        assert!((angle as f64 - expected).abs() < 1e-5, "{name}: measured {angle}, analytic {expected}");
+                        assert!(
+                            (angle as f64 - expected).abs() < 1e-5,
+                            "{name}: measured {angle}, analytic {expected}"
+                        );
                         worst_angle = worst_angle.max(angle);
                         worst_disp = worst_disp.max(angle * bone[track.target as usize]);
                     }
@@ -72,5 +94,8 @@ fn nlerp_error_on_bundled_assets() {
         );
         overall = overall.max(worst_angle);
     }
-    assert!(overall > 0.0, "the two methods never differed: the measurement is broken");
+    assert!(
+        overall > 0.0,
+        "the two methods never differed: the measurement is broken"
+    );
 }

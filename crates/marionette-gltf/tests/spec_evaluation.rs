@@ -7,17 +7,31 @@ use glam::{Mat4, Vec3};
 use marionette_core::SamplingContext;
 
 /// glTF sampler evaluation in f64 (spec appendix C): returns the value at `t`.
-fn spec_sample(times: &[f64], values: &[Vec<f64>], interp: &str, t: f64, rotation: bool) -> Vec<f64> {
+fn spec_sample(
+    times: &[f64],
+    values: &[Vec<f64>],
+    interp: &str,
+    t: f64,
+    rotation: bool,
+) -> Vec<f64> {
     let n = times.len();
     let cubic = interp == "CUBICSPLINE";
-    let vertex = |k: usize| if cubic { values[3 * k + 1].clone() } else { values[k].clone() };
+    let vertex = |k: usize| {
+        if cubic {
+            values[3 * k + 1].clone()
+        } else {
+            values[k].clone()
+        }
+    };
     if t <= times[0] {
         return vertex(0);
     }
     if t >= times[n - 1] {
         return vertex(n - 1);
     }
-    let k = (0..n - 1).find(|&k| times[k] <= t && t < times[k + 1]).unwrap();
+    let k = (0..n - 1)
+        .find(|&k| times[k] <= t && t < times[k + 1])
+        .unwrap();
     let td = times[k + 1] - times[k];
     let s = (t - times[k]) / td;
     let normalize = |v: Vec<f64>| {
@@ -38,10 +52,17 @@ fn spec_sample(times: &[f64], values: &[Vec<f64>], interp: &str, t: f64, rotatio
             if theta < 1e-9 {
                 return a;
             }
-            let (wa, wb) = (((1.0 - s) * theta).sin() / theta.sin(), (s * theta).sin() / theta.sin());
+            let (wa, wb) = (
+                ((1.0 - s) * theta).sin() / theta.sin(),
+                (s * theta).sin() / theta.sin(),
+            );
             a.iter().zip(&b).map(|(x, y)| wa * x + wb * y).collect()
         }
-        "LINEAR" => values[k].iter().zip(&values[k + 1]).map(|(a, b)| a + s * (b - a)).collect(),
+        "LINEAR" => values[k]
+            .iter()
+            .zip(&values[k + 1])
+            .map(|(a, b)| a + s * (b - a))
+            .collect(),
         "CUBICSPLINE" => {
             let (s2, s3) = (s * s, s * s * s);
             let v0 = &values[3 * k + 1];
@@ -79,7 +100,11 @@ fn interpolation_test_all_nine_clips_match_the_spec() {
         let interp = sampler["interpolation"].as_str().unwrap();
         let path = channel["target"]["path"].as_str().unwrap();
         let node = channel["target"]["node"].as_u64().unwrap() as usize;
-        let times: Vec<f64> = raw.floats(sampler["input"].as_u64().unwrap() as usize).into_iter().map(|v| v[0]).collect();
+        let times: Vec<f64> = raw
+            .floats(sampler["input"].as_u64().unwrap() as usize)
+            .into_iter()
+            .map(|v| v[0])
+            .collect();
         let values = raw.floats(sampler["output"].as_u64().unwrap() as usize);
         assert_eq!(asset.clip_sources[c].name.as_deref(), anim["name"].as_str());
         // Key times, half-way between keys, and arbitrary times (incl. outside the range).
@@ -90,7 +115,10 @@ fn interpolation_test_all_nine_clips_match_the_spec() {
         let mut ctx = SamplingContext::new(&asset.model.clips[c]);
         let mut buffers = asset.model.pose_buffers();
         for &t in &probes {
-            asset.model.evaluate_clip(c, &mut ctx, t as f32, &mut buffers).unwrap();
+            asset
+                .model
+                .evaluate_clip(c, &mut ctx, t as f32, &mut buffers)
+                .unwrap();
             let expected = spec_sample(&times, &values, interp, t, path == "rotation");
             let local = buffers.local[joint];
             let ours: Vec<f64> = match path {
@@ -105,7 +133,10 @@ fn interpolation_test_all_nine_clips_match_the_spec() {
                 other => panic!("{other}"),
             };
             for (a, b) in ours.iter().zip(&expected) {
-                assert!((a - b).abs() < 2e-6, "clip {c} ({interp} {path}) at t={t}: ours {ours:?}, spec {expected:?}");
+                assert!(
+                    (a - b).abs() < 2e-6,
+                    "clip {c} ({interp} {path}) at t={t}: ours {ours:?}, spec {expected:?}"
+                );
             }
             checked += 1;
         }
@@ -123,7 +154,8 @@ fn bind_pose_reproduces_mesh(name: &str) {
         for (k, &j) in skin.joints.iter().enumerate() {
             buffers.model[j as usize] = skin.inverse_bind[k].inverse();
         }
-        skin.skinning_matrices(&buffers.model, &mut buffers.palettes[s]).unwrap();
+        skin.skinning_matrices(&buffers.model, &mut buffers.palettes[s])
+            .unwrap();
     }
     let mut checked = 0;
     for (i, inst) in model.instances.iter().enumerate() {
@@ -135,9 +167,15 @@ fn bind_pose_reproduces_mesh(name: &str) {
             model
                 .deform_primitive(i, p, &buffers, &mut Default::default(), &mut out, None)
                 .unwrap();
-            let extent = prim.positions.iter().fold(0.0f32, |m, v| m.max(v.abs().max_element()));
+            let extent = prim
+                .positions
+                .iter()
+                .fold(0.0f32, |m, v| m.max(v.abs().max_element()));
             for (a, b) in out.iter().zip(&prim.positions) {
-                assert!(a.distance(*b) <= 1e-5 * extent.max(1.0), "{name}: {a} vs {b}");
+                assert!(
+                    a.distance(*b) <= 1e-5 * extent.max(1.0),
+                    "{name}: {a} vs {b}"
+                );
             }
             checked += out.len();
         }
@@ -165,7 +203,11 @@ fn morph_matches_raw(name: &str) {
     let raw = RawGltf::open(name);
     let anim = &raw.json["animations"][0];
     let sampler = &anim["samplers"][0];
-    let times: Vec<f64> = raw.floats(sampler["input"].as_u64().unwrap() as usize).into_iter().map(|v| v[0]).collect();
+    let times: Vec<f64> = raw
+        .floats(sampler["input"].as_u64().unwrap() as usize)
+        .into_iter()
+        .map(|v| v[0])
+        .collect();
     let out = raw.floats(sampler["output"].as_u64().unwrap() as usize);
     let node = anim["channels"][0]["target"]["node"].as_u64().unwrap() as usize;
     let mesh_index = raw.json["nodes"][node]["mesh"].as_u64().unwrap() as usize;
@@ -196,7 +238,11 @@ fn morph_matches_raw(name: &str) {
                 }
             }
             let expected = world.transform_point3(Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32));
-            assert!(ours[v].distance(expected) < 1e-5, "{name} t={t} vertex {v}: {} vs {expected}", ours[v]);
+            assert!(
+                ours[v].distance(expected) < 1e-5,
+                "{name} t={t} vertex {v}: {} vs {expected}",
+                ours[v]
+            );
         }
     }
 }
@@ -225,14 +271,30 @@ fn box_animated_rigid_hierarchy() {
             let sampler = &anim["samplers"][ch["sampler"].as_u64().unwrap() as usize];
             let node = ch["target"]["node"].as_u64().unwrap() as usize;
             let path = ch["target"]["path"].as_str().unwrap();
-            let times: Vec<f64> = raw.floats(sampler["input"].as_u64().unwrap() as usize).into_iter().map(|v| v[0]).collect();
+            let times: Vec<f64> = raw
+                .floats(sampler["input"].as_u64().unwrap() as usize)
+                .into_iter()
+                .map(|v| v[0])
+                .collect();
             let values = raw.floats(sampler["output"].as_u64().unwrap() as usize);
-            let v = spec_sample(&times, &values, sampler["interpolation"].as_str().unwrap(), t, path == "rotation");
+            let v = spec_sample(
+                &times,
+                &values,
+                sampler["interpolation"].as_str().unwrap(),
+                t,
+                path == "rotation",
+            );
             let n = &raw.json["nodes"][node];
             let arr = |key: &str, d: &[f32]| -> Vec<f32> {
-                n.get(key).map_or(d.to_vec(), |a| a.as_array().unwrap().iter().map(f).collect())
+                n.get(key).map_or(d.to_vec(), |a| {
+                    a.as_array().unwrap().iter().map(f).collect()
+                })
             };
-            let (mut tr, mut ro, sc) = (arr("translation", &[0.0; 3]), arr("rotation", &[0.0, 0.0, 0.0, 1.0]), arr("scale", &[1.0; 3]));
+            let (mut tr, mut ro, sc) = (
+                arr("translation", &[0.0; 3]),
+                arr("rotation", &[0.0, 0.0, 0.0, 1.0]),
+                arr("scale", &[1.0; 3]),
+            );
             match path {
                 "translation" => tr = v.iter().map(|&x| x as f32).collect(),
                 "rotation" => ro = v.iter().map(|&x| x as f32).collect(),
@@ -244,15 +306,20 @@ fn box_animated_rigid_hierarchy() {
                 Vec3::from_slice(&tr),
             );
             // Parent world from the raw node graph.
-            let parent = raw.json["nodes"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .position(|p| p["children"].as_array().is_some_and(|c| c.iter().any(|c| c.as_u64() == Some(node as u64))));
-            let parent_world = parent.map_or(Mat4::IDENTITY, |p| buffers.model[asset.node_to_joint[p] as usize]);
+            let parent = raw.json["nodes"].as_array().unwrap().iter().position(|p| {
+                p["children"]
+                    .as_array()
+                    .is_some_and(|c| c.iter().any(|c| c.as_u64() == Some(node as u64)))
+            });
+            let parent_world = parent.map_or(Mat4::IDENTITY, |p| {
+                buffers.model[asset.node_to_joint[p] as usize]
+            });
             let expected = parent_world * local;
             let ours = buffers.model[asset.node_to_joint[node] as usize];
-            assert!(ours.abs_diff_eq(expected, 1e-5), "node {node} at t={t}: {ours} vs {expected}");
+            assert!(
+                ours.abs_diff_eq(expected, 1e-5),
+                "node {node} at t={t}: {ours} vs {expected}"
+            );
         }
     }
 }
@@ -264,7 +331,9 @@ fn robot_expressive_weights_are_renormalized() {
     let mut skinned = 0;
     for mesh in &asset.model.meshes {
         for prim in &mesh.primitives {
-            let Some(inf) = &prim.influences else { continue };
+            let Some(inf) = &prim.influences else {
+                continue;
+            };
             skinned += inf.vertex_count();
             renormalized += inf.renormalized_vertices;
             for w in inf.weights.chunks_exact(inf.per_vertex) {

@@ -21,7 +21,13 @@ struct Worst {
     weight: f32,
 }
 
-fn compare_sample(asset: &marionette_gltf::GltfAsset, refj: &Value, clip: Option<usize>, sample: &Value, worst: &mut Worst) {
+fn compare_sample(
+    asset: &marionette_gltf::GltfAsset,
+    refj: &Value,
+    clip: Option<usize>,
+    sample: &Value,
+    worst: &mut Worst,
+) {
     let bbox = f(&refj["bbox_diagonal"]);
     let t = sample.get("t").map_or(0.0, f);
     let buffers = pose_at(asset, clip, t);
@@ -29,7 +35,10 @@ fn compare_sample(asset: &marionette_gltf::GltfAsset, refj: &Value, clip: Option
         let Some(m) = m.as_array() else { continue };
         let ours = buffers.model[asset.node_to_joint[node] as usize].to_cols_array();
         let theirs: Vec<f32> = m.iter().map(f).collect();
-        let scale = [0, 1, 2, 4, 5, 6, 8, 9, 10].iter().map(|&i| theirs[i].abs()).fold(1e-30f32, f32::max);
+        let scale = [0, 1, 2, 4, 5, 6, 8, 9, 10]
+            .iter()
+            .map(|&i| theirs[i].abs())
+            .fold(1e-30f32, f32::max);
         for i in 0..16 {
             let d = (ours[i] - theirs[i]).abs();
             if (12..15).contains(&i) {
@@ -41,7 +50,12 @@ fn compare_sample(asset: &marionette_gltf::GltfAsset, refj: &Value, clip: Option
     }
     for (p, prim) in refj["primitives"].as_array().unwrap().iter().enumerate() {
         let node = prim["node"].as_u64().unwrap() as usize;
-        let ours = positions(asset, &buffers, node, prim["primitive"].as_u64().unwrap() as usize);
+        let ours = positions(
+            asset,
+            &buffers,
+            node,
+            prim["primitive"].as_u64().unwrap() as usize,
+        );
         let flat = sample["positions"][p].as_array().unwrap();
         for (k, idx) in prim["indices"].as_array().unwrap().iter().enumerate() {
             let v = ours[idx.as_u64().unwrap() as usize];
@@ -51,10 +65,18 @@ fn compare_sample(asset: &marionette_gltf::GltfAsset, refj: &Value, clip: Option
     }
     for (j, node) in refj["morph_nodes"].as_array().unwrap().iter().enumerate() {
         let node = node.as_u64().unwrap() as usize;
-        let inst = asset.model.instances.iter().find(|i| asset.joint_to_node[i.joint as usize] == node).unwrap();
+        let inst = asset
+            .model
+            .instances
+            .iter()
+            .find(|i| asset.joint_to_node[i.joint as usize] == node)
+            .unwrap();
         let slot = &asset.model.morph_slots[inst.morph_slot.unwrap()];
         let ours = &buffers.weights[slot.offset as usize..(slot.offset + slot.count) as usize];
-        for (a, b) in ours.iter().zip(sample["morph_weights"][j].as_array().unwrap()) {
+        for (a, b) in ours
+            .iter()
+            .zip(sample["morph_weights"][j].as_array().unwrap())
+        {
             worst.weight = worst.weight.max((a - f(b)).abs());
         }
     }
@@ -72,7 +94,11 @@ fn check(name: &str, tolerance: f32) {
     compare_sample(&asset, &refj, None, &refj["rest"], &mut worst);
     let mut samples = 0;
     for (c, clip) in refj["clips"].as_array().unwrap().iter().enumerate() {
-        assert_eq!(asset.model.clips[c].duration, f(&clip["duration"]), "{name} clip {c} duration");
+        assert_eq!(
+            asset.model.clips[c].duration,
+            f(&clip["duration"]),
+            "{name} clip {c} duration"
+        );
         for s in clip["samples"].as_array().unwrap() {
             compare_sample(&asset, &refj, Some(c), s, &mut worst);
             samples += 1;
@@ -82,10 +108,26 @@ fn check(name: &str, tolerance: f32) {
         "{name}: {samples} samples; worst translation {:.2e}, linear {:.2e}, position {:.2e} (of bbox), weight {:.2e}",
         worst.translation, worst.linear, worst.position, worst.weight
     );
-    assert!(worst.translation <= tolerance, "{name}: translation error {:e}", worst.translation);
-    assert!(worst.linear <= tolerance, "{name}: matrix error {:e}", worst.linear);
-    assert!(worst.position <= tolerance, "{name}: position error {:e}", worst.position);
-    assert!(worst.weight <= 1e-6, "{name}: weight error {:e}", worst.weight);
+    assert!(
+        worst.translation <= tolerance,
+        "{name}: translation error {:e}",
+        worst.translation
+    );
+    assert!(
+        worst.linear <= tolerance,
+        "{name}: matrix error {:e}",
+        worst.linear
+    );
+    assert!(
+        worst.position <= tolerance,
+        "{name}: position error {:e}",
+        worst.position
+    );
+    assert!(
+        worst.weight <= 1e-6,
+        "{name}: weight error {:e}",
+        worst.weight
+    );
 }
 
 const TOL: f32 = 1e-5;

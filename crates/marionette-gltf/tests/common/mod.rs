@@ -28,7 +28,9 @@ pub fn reference(name: &str) -> Value {
     } else {
         let gz = std::fs::read(dir.join(format!("{name}.json.gz"))).unwrap();
         let mut s = String::new();
-        flate2::read::GzDecoder::new(&gz[..]).read_to_string(&mut s).unwrap();
+        flate2::read::GzDecoder::new(&gz[..])
+            .read_to_string(&mut s)
+            .unwrap();
         s
     };
     serde_json::from_str(&text).unwrap()
@@ -47,14 +49,26 @@ pub fn pose_at(asset: &GltfAsset, clip: Option<usize>, time: f32) -> PoseBuffers
 }
 
 /// Deformed (morphed + skinned) world positions of a node's primitive.
-pub fn positions(asset: &GltfAsset, buffers: &PoseBuffers, node: usize, primitive: usize) -> Vec<Vec3> {
+pub fn positions(
+    asset: &GltfAsset,
+    buffers: &PoseBuffers,
+    node: usize,
+    primitive: usize,
+) -> Vec<Vec3> {
     let instance = (0..asset.model.instances.len())
         .find(|&i| asset.instance_node(i) == node)
         .unwrap_or_else(|| panic!("no mesh instance at node {node}"));
     let mut out = Vec::new();
     asset
         .model
-        .deform_primitive(instance, primitive, buffers, &mut DeformScratch::default(), &mut out, None)
+        .deform_primitive(
+            instance,
+            primitive,
+            buffers,
+            &mut DeformScratch::default(),
+            &mut out,
+            None,
+        )
         .unwrap();
     out
 }
@@ -94,7 +108,9 @@ impl RawGltf {
                     match uri.split_once(";base64,") {
                         Some((_, data)) => {
                             use base64::Engine;
-                            base64::engine::general_purpose::STANDARD.decode(data).unwrap()
+                            base64::engine::general_purpose::STANDARD
+                                .decode(data)
+                                .unwrap()
                         }
                         None => std::fs::read(dir.join(uri)).unwrap(),
                     }
@@ -118,7 +134,8 @@ impl RawGltf {
         };
         let view = &self.json["bufferViews"][a["bufferView"].as_u64().unwrap() as usize];
         let buf = &self.buffers[view["buffer"].as_u64().unwrap() as usize];
-        let start = view["byteOffset"].as_u64().unwrap_or(0) as usize + a["byteOffset"].as_u64().unwrap_or(0) as usize;
+        let start = view["byteOffset"].as_u64().unwrap_or(0) as usize
+            + a["byteOffset"].as_u64().unwrap_or(0) as usize;
         let stride = view["byteStride"].as_u64().unwrap_or(4 * n as u64) as usize;
         (0..a["count"].as_u64().unwrap() as usize)
             .map(|e| {
