@@ -42,6 +42,12 @@ struct ClipInfo {
     channels: usize,
     interpolations: Vec<&'static str>,
     frame_rate_hz: Option<f32>,
+    /// Frame intervals, where the keys sit on a frame grid.
+    frames: Option<u32>,
+    /// Stored samples: frames + 1, or frames for a looping clip.
+    samples: Option<u32>,
+    /// First and last poses agree.
+    looping: bool,
 }
 
 fn collect(asset: &Asset) -> Info {
@@ -105,6 +111,9 @@ fn collect(asset: &Asset) -> Info {
                         .unwrap_or(c.track_count()),
                     interpolations,
                     frame_rate_hz: c.frame_rate_hz,
+                    frames: c.frame_timing().map(|f| f.frame_count()),
+                    samples: c.frame_timing().map(|f| f.sample_count()),
+                    looping: c.looks_looping(),
                 }
             })
             .collect(),
@@ -142,10 +151,15 @@ pub fn run(path: &Path, json: bool) -> Result<(), String> {
         );
     }
     for c in &info.clips {
-        let rate = c
-            .frame_rate_hz
-            .map(|r| format!(", {r} Hz keys"))
-            .unwrap_or_default();
+        let rate = match (c.frame_rate_hz, c.frames, c.samples) {
+            (Some(r), Some(f), Some(s)) => format!(", {r} Hz keys: {f} frames, {s} samples"),
+            _ => String::new(),
+        };
+        let rate = if c.looping {
+            format!("{rate}, loops")
+        } else {
+            rate
+        };
         println!(
             "  clip {}: {}, {:.4} s, {} channels, {}{rate}",
             c.index,

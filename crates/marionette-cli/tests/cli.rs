@@ -171,6 +171,17 @@ fn errors_are_one_line_with_exit_status_1() {
     );
     assert_one_line_error(&["info", "/nonexistent/file.glb"], "/nonexistent/file.glb");
     assert_one_line_error(
+        &[
+            "sample",
+            &asset("Fox.glb"),
+            "--clip",
+            "Walk",
+            "--time",
+            "NaN",
+        ],
+        "not a finite",
+    );
+    assert_one_line_error(
         &["info", &assets().join("SOURCES.md").display().to_string()],
         "unsupported file type",
     );

@@ -310,6 +310,39 @@ impl Clip {
             .chain(self.weights.iter().map(|t| t.interpolation))
     }
 
+    /// True when every track ends where it starts (first and last key values agree to
+    /// 1e-4, rotations to 1e-6 in |dot|): the clip loops, and its last sample is redundant.
+    #[must_use]
+    pub fn looks_looping(&self) -> bool {
+        fn close(a: &[Vec3], b: &[Vec3]) -> bool {
+            a.iter()
+                .zip(b)
+                .all(|(a, b)| (*a - *b).abs().max_element() <= 1e-4 * (1.0 + a.abs().max_element()))
+        }
+        let vec3_ok = |t: &Vec3Track| close(t.key_values(0), t.key_values(t.key_count() - 1));
+        self.track_count() > 0
+            && self.translations.iter().all(vec3_ok)
+            && self.scales.iter().all(vec3_ok)
+            && self.rotations.iter().all(|t| {
+                let (a, b) = (t.key_values(0)[0], t.key_values(t.key_count() - 1)[0]);
+                a.dot(b).abs() >= 1.0 - 1e-6
+            })
+            && self.weights.iter().all(|t| {
+                let (a, b) = (t.key_values(0), t.key_values(t.key_count() - 1));
+                a.iter().zip(b).all(|(a, b)| (a - b).abs() <= 1e-4)
+            })
+    }
+
+    /// The clip's frame grid, where it has a frame rate; looping as [`Clip::looks_looping`].
+    #[must_use]
+    pub fn frame_timing(&self) -> Option<crate::FrameTiming> {
+        self.frame_rate_hz.map(|rate| crate::FrameTiming {
+            frame_rate_hz: rate,
+            duration_secs: self.duration,
+            looping: self.looks_looping(),
+        })
+    }
+
     /// Checks that every track targets an existing joint or morph slot with the right width.
     pub fn check_targets(
         &self,

@@ -347,3 +347,35 @@ fn robot_expressive_weights_are_renormalized() {
     assert_eq!(renormalized, 752);
     assert!(asset.warnings.iter().any(|w| w.contains("renormalized")));
 }
+
+#[test]
+fn frames_and_samples_of_real_clips() {
+    // Fox Walk: 24 Hz keys, 0.7083 s = 17 frames; it loops, so its 18th key repeats the
+    // first and it has 17 samples.
+    let fox = load("Fox.glb");
+    let walk = fox.model.clips[fox.model.find_clip("Walk").unwrap()]
+        .frame_timing()
+        .unwrap();
+    assert_eq!(
+        (
+            walk.frame_rate_hz,
+            walk.frame_count(),
+            walk.looping,
+            walk.sample_count()
+        ),
+        (24.0, 17, true, 17)
+    );
+    assert_eq!(fox.model.clips[1].rotations[0].key_count(), 18);
+    // RobotExpressive Death does not loop: 23 frames, 24 samples.
+    let robot = load("RobotExpressive.glb");
+    let death = robot.model.clips[robot.model.find_clip("Death").unwrap()]
+        .frame_timing()
+        .unwrap();
+    assert_eq!(
+        (death.frame_count(), death.looping, death.sample_count()),
+        (23, false, 24)
+    );
+    // Seconds ↔ frames ↔ normalized time.
+    assert!((walk.seconds_to_frame(0.5) - 12.0).abs() < 1e-4);
+    assert!((walk.ratio_to_seconds(0.5) - 0.3541667).abs() < 1e-5);
+}
