@@ -1,7 +1,9 @@
 //! `marionette`: inspect and sample animation assets from the command line.
 
+mod events;
 mod info;
 mod load;
+mod playback_args;
 mod sample;
 
 use clap::{Parser, Subcommand};
@@ -30,6 +32,8 @@ enum Command {
     },
     /// Evaluate the animated state (node transforms, skinned and morphed vertices) at times.
     Sample(sample::SampleArgs),
+    /// List the events a clip fires over a span of global time.
+    Events(events::EventsArgs),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +41,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info { file, json } => info::run(&file, json),
         Command::Sample(args) => sample::run(&args),
+        Command::Events(args) => events::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -20,6 +20,8 @@ pub struct SampleArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub playback: crate::playback_args::PlaybackArgs,
 }
 
 #[derive(Serialize)]
@@ -140,26 +142,29 @@ pub fn run(args: &SampleArgs) -> Result<(), String> {
         return Err(format!("--time {t} is not a finite number of seconds"));
     }
     let model = &asset.model;
-    let clip = args
-        .clip
-        .as_deref()
-        .map(|name| resolve_clip(&asset, name))
-        .transpose()?;
+    let plan = match &args.clip {
+        Some(spec) => Some(crate::playback_args::Plan::new(&asset, spec, &args.playback)?),
+        None => None,
+    };
+    let clip = plan.as_ref().map(|p| p.base_clip());
     let mut buffers = model.pose_buffers();
     let mut context = clip
         .map(|c| SamplingContext::new(&model.clips[c]))
         .unwrap_or_default();
     let mut samples = Vec::with_capacity(args.times.len());
     for &time in &args.times {
-        match clip {
-            Some(c) => {
+        match (&plan, clip) {
+            // `--time` is global time since spawn; without playback options this is the
+            // clip-local time clamped to the clip.
+            (Some(plan), _) => plan.evaluate(&asset, time, &mut buffers)?,
+            (None, Some(c)) => {
                 let duration = model.clips[c].duration;
                 let local = (time as f32).clamp(0.0, duration);
                 model
                     .evaluate_clip(c, &mut context, local, &mut buffers)
                     .map_err(|e| e.to_string())?;
             }
-            None => {
+            (None, None) => {
                 model
                     .reset_to_rest(&mut buffers)
                     .map_err(|e| e.to_string())?;
