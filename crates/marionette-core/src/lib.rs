@@ -20,6 +20,7 @@ pub mod blend;
 pub mod clip;
 pub mod compress;
 pub mod crossfade;
+pub mod crowd;
 pub mod events;
 pub mod frames;
 pub mod hash;

@@ -321,28 +321,43 @@ impl SamplingJob<'_> {
     /// Validates, then samples.
     pub fn run(&mut self) -> Result<(), JobError> {
         self.validate()?;
-        let t = self.time;
-        let clip = self.clip;
-        let mut cursors = self.context.cursors.iter_mut();
-        for (track, cursor) in clip.translations.iter().zip(cursors.by_ref()) {
-            self.local[track.target as usize].translation = sample_value(track, t, cursor);
-        }
-        for (track, cursor) in clip.rotations.iter().zip(cursors.by_ref()) {
-            self.local[track.target as usize].rotation = sample_value(track, t, cursor);
-        }
-        for (track, cursor) in clip.scales.iter().zip(cursors.by_ref()) {
-            self.local[track.target as usize].scale = sample_value(track, t, cursor);
-        }
-        for (track, cursor) in clip.weights.iter().zip(cursors) {
-            let offset = self.weight_offsets[track.target as usize] as usize;
-            sample_wide(
-                track,
-                t,
-                cursor,
-                &mut self.weights[offset..offset + track.width],
-            );
-        }
+        sample_clip(
+            self.clip,
+            &mut self.context.cursors,
+            self.time,
+            self.local,
+            self.weights,
+            self.weight_offsets,
+        );
         Ok(())
+    }
+}
+
+/// The sampling kernel behind [`SamplingJob`]: `cursors` holds one entry per track of
+/// `clip` (in [`Clip::all_times`] order), and every target must fit the outputs — which
+/// [`SamplingJob::validate`] checks. Crowds keep the cursors of many characters in one
+/// flat array and call this directly after validating once.
+pub fn sample_clip(
+    clip: &Clip,
+    cursors: &mut [u32],
+    t: f32,
+    local: &mut [Transform],
+    weights: &mut [f32],
+    weight_offsets: &[u32],
+) {
+    let mut cursors = cursors.iter_mut();
+    for (track, cursor) in clip.translations.iter().zip(cursors.by_ref()) {
+        local[track.target as usize].translation = sample_value(track, t, cursor);
+    }
+    for (track, cursor) in clip.rotations.iter().zip(cursors.by_ref()) {
+        local[track.target as usize].rotation = sample_value(track, t, cursor);
+    }
+    for (track, cursor) in clip.scales.iter().zip(cursors.by_ref()) {
+        local[track.target as usize].scale = sample_value(track, t, cursor);
+    }
+    for (track, cursor) in clip.weights.iter().zip(cursors) {
+        let offset = weight_offsets[track.target as usize] as usize;
+        sample_wide(track, t, cursor, &mut weights[offset..offset + track.width]);
     }
 }
 

@@ -1,0 +1,122 @@
+//! Hot paths allocate nothing: a counting global allocator around sampling, blending,
+//! local-to-model, palettes, vertex skinning, morphing and a whole crowd update on two
+//! threads. (One test in this binary, so no other test's allocations are counted.)
+
+use marionette_core::blend::lerp_poses;
+use marionette_core::crowd::Crowd;
+use marionette_core::local_to_model::LocalToModelJob;
+use marionette_core::model::DeformScratch;
+use marionette_core::skin::skin_vertices;
+use marionette_core::{SamplingContext, SamplingJob};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn count(what: &str, mut f: impl FnMut()) {
+    f(); // warm-up: first calls may size scratch buffers
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    for _ in 0..10 {
+        f();
+    }
+    let n = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    assert_eq!(n, 0, "{what} allocated {n} times in 10 runs");
+}
+
+#[test]
+fn hot_paths_allocate_nothing() {
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets");
+    let fox = marionette_gltf::load(dir.join("gltf/Fox.glb")).unwrap();
+    let model = &fox.model;
+    let mut buffers = model.pose_buffers();
+    let mut ctx = SamplingContext::new(&model.clips[2]);
+    let mut t = 0.0f32;
+    count("sampling", || {
+        t = (t + 1.0 / 60.0) % model.clips[2].duration;
+        SamplingJob {
+            clip: &model.clips[2],
+            context: &mut ctx,
+            time: t,
+            local: &mut buffers.local,
+            weights: &mut buffers.weights,
+            weight_offsets: model.weight_offsets(),
+        }
+        .run()
+        .unwrap();
+    });
+    let other = model.rest_local().to_vec();
+    let mut blended = other.clone();
+    count("two-pose blend", || {
+        lerp_poses(&buffers.local, &other, 0.3, &mut blended).unwrap();
+    });
+    count("local-to-model", || {
+        LocalToModelJob {
+            skeleton: &model.skeleton,
+            local: &blended,
+            root: glam::Mat4::IDENTITY,
+            output: &mut buffers.model,
+        }
+        .run()
+        .unwrap();
+    });
+    count("skinning matrices", || {
+        model.skins[0]
+            .skinning_matrices(&buffers.model, &mut buffers.palettes[0])
+            .unwrap();
+    });
+    let prim = &model.meshes[0].primitives[0];
+    let mut pos = vec![glam::Vec3::ZERO; prim.positions.len()];
+    let mut nrm = pos.clone();
+    count("vertex skinning", || {
+        skin_vertices(
+            &buffers.palettes[0],
+            prim.influences.as_ref().unwrap(),
+            &prim.positions,
+            prim.normals.as_deref(),
+            &mut pos,
+            Some(&mut nrm),
+        )
+        .unwrap();
+    });
+
+    let cube = marionette_gltf::load(dir.join("gltf/AnimatedMorphCube.glb")).unwrap();
+    let cube_buffers = cube.model.pose_buffers();
+    let mut scratch = DeformScratch::default();
+    let mut out = Vec::new();
+    count("morph + deform", || {
+        cube.model
+            .deform_primitive(0, 0, &cube_buffers, &mut scratch, &mut out, None)
+            .unwrap();
+    });
+
+    let mut crowd = Crowd::new(model, 1, 2, 0, 200, 8).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    // Counted inside the pool: injecting a job from outside uses rayon's own global queue,
+    // whose blocks it allocates now and then; that is rayon's, not the update's.
+    pool.install(|| {
+        count("crowd update (2 threads)", || {
+            crowd.update(model, 1.0 / 60.0)
+        })
+    });
+}
