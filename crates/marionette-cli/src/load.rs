@@ -40,10 +40,45 @@ pub fn load(path: &Path) -> Result<Asset, String> {
     let shown = path.display();
     match ext.as_str() {
         "gltf" | "glb" => load_gltf(path).map_err(|e| format!("{shown}: {e}")),
+        "bvh" => load_bvh(path).map_err(|e| format!("{shown}: {e}")),
         other => Err(format!(
-            "{shown}: unsupported file type '{other}' (supported: .gltf, .glb)"
+            "{shown}: unsupported file type '{other}' (supported: .gltf, .glb, .bvh)"
         )),
     }
+}
+
+/// BVH: nodes are the joints (end sites included, as `<parent>/EndSite`) in file order; one
+/// clip named after the file stem (none for `Frames: 0`).
+fn load_bvh(path: &Path) -> Result<Asset, marionette_bvh::BvhError> {
+    let bvh = marionette_bvh::load(path)?;
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "bvh".into());
+    let model = bvh.to_model(&stem)?;
+    let nodes = bvh
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| NodeInfo {
+            index: i,
+            name: Some(j.name.clone()),
+            joint: i as JointIndex,
+        })
+        .collect();
+    let clips = model.clips.len();
+    Ok(Asset {
+        format: "BVH",
+        nodes,
+        instance_nodes: Vec::new(),
+        clip_names: vec![Some(stem); clips],
+        clip_channels: vec![bvh.channel_count; clips],
+        scene_count: 1,
+        node_count: bvh.joints.len(),
+        mesh_names: Vec::new(),
+        warnings: Vec::new(),
+        model,
+    })
 }
 
 fn load_gltf(path: &Path) -> Result<Asset, marionette_gltf::GltfError> {

@@ -1,5 +1,6 @@
 //! `marionette`: inspect and sample animation assets from the command line.
 
+mod compress;
 mod events;
 mod info;
 mod load;
@@ -34,6 +35,8 @@ enum Command {
     Sample(sample::SampleArgs),
     /// List the events a clip fires over a span of global time.
     Events(events::EventsArgs),
+    /// Compress clips under ACL's error metric and report size, ratio and error.
+    Compress(compress::CompressArgs),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +44,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info { file, json } => info::run(&file, json),
         Command::Sample(args) => sample::run(&args),
+        Command::Compress(args) => compress::run(&args),
         Command::Events(args) => events::run(&args),
     };
     match result {

@@ -1,0 +1,247 @@
+//! `marionette compress`: ACL-metric compression of every clip of one or more files.
+
+use crate::load::load;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use marionette_core::compress::{
+    compress, CompressionSettings, UNITS_PER_CM_CENTIMETRES, UNITS_PER_CM_METRES,
+};
+use rayon::prelude::*;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct CompressArgs {
+    /// Files (.gltf, .glb, .bvh) or folders (their supported files, not recursive).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Only the clip with this name (or index).
+    #[arg(long)]
+    pub clip: Option<String>,
+    /// Error threshold, centimetres (ACL: 0.01).
+    #[arg(long, default_value_t = 0.01)]
+    pub error: f32,
+    /// Virtual-vertex shell distance, centimetres (ACL: 3).
+    #[arg(long, default_value_t = 3.0)]
+    pub shell: f32,
+    /// Asset units per centimetre. Default: 0.01 for glTF (metres), 1 for BVH
+    /// (centimetres); CMU takes need 0.177165 (their unit is inch / 0.45).
+    #[arg(long)]
+    pub units_per_cm: Option<f32>,
+    /// Write compressed buffers: a file for a single clip, else a folder receiving
+    /// `<file stem>.<clip index>.mrnc`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// One JSON object per clip (one per line) instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One compressed clip's figures.
+struct Row {
+    file: String,
+    clip: String,
+    clip_index: usize,
+    joints: usize,
+    samples: u32,
+    raw_bytes: usize,
+    compressed_bytes: usize,
+    ratio: f64,
+    max_error_cm: f32,
+    p99_error_cm: f32,
+    share_under: f32,
+    seconds: f64,
+    bytes: Vec<u8>,
+    stem: String,
+}
+
+fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+    let mut files = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| format!("{}: {e}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| {
+                    f.is_file()
+                        && matches!(
+                            f.extension()
+                                .and_then(|e| e.to_str())
+                                .map(str::to_ascii_lowercase)
+                                .as_deref(),
+                            Some("gltf" | "glb" | "bvh")
+                        )
+                })
+                .collect();
+            found.sort();
+            files.extend(found);
+        } else {
+            files.push(p.clone());
+        }
+    }
+    Ok(files)
+}
+
+fn compress_file(path: &Path, args: &CompressArgs) -> Result<Vec<Row>, String> {
+    let asset = load(path)?;
+    let is_bvh = asset.format == "BVH";
+    let settings = CompressionSettings {
+        shell_distance_cm: args.shell,
+        error_threshold_cm: args.error,
+        units_per_cm: args.units_per_cm.unwrap_or(if is_bvh {
+            UNITS_PER_CM_CENTIMETRES
+        } else {
+            UNITS_PER_CM_METRES
+        }),
+        ..CompressionSettings::default()
+    };
+    settings.validate().map_err(|e| e.to_string())?;
+    let model = &asset.model;
+    let indices: Vec<usize> = match &args.clip {
+        Some(name) => vec![model
+            .find_clip(name)
+            .ok_or_else(|| format!("{}: no clip '{name}'", path.display()))?],
+        None => (0..model.clips.len()).collect(),
+    };
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    indices
+        .into_iter()
+        .map(|c| {
+            let clip = &model.clips[c];
+            let start = Instant::now();
+            let (compressed, report) = compress(clip, &model.skeleton, &settings)
+                .map_err(|e| format!("{} clip {c}: {e}", path.display()))?;
+            let seconds = start.elapsed().as_secs_f64();
+            Ok(Row {
+                file: path.display().to_string(),
+                clip: asset
+                    .clip_names
+                    .get(c)
+                    .cloned()
+                    .flatten()
+                    .unwrap_or_else(|| format!("#{c}")),
+                clip_index: c,
+                joints: model.skeleton.joint_count(),
+                samples: report.sample_count,
+                raw_bytes: report.raw_bytes,
+                compressed_bytes: report.compressed_bytes,
+                ratio: report.ratio,
+                max_error_cm: report.error.max_cm,
+                p99_error_cm: report.error.p99_cm,
+                share_under: report.error.share_under_threshold,
+                seconds,
+                bytes: compressed.as_bytes().to_vec(),
+                stem: stem.clone(),
+            })
+        })
+        .collect()
+}
+
+/// Runs the command.
+pub fn run(args: &CompressArgs) -> Result<(), String> {
+    let files = expand(&args.files)?;
+    if files.is_empty() {
+        return Err("no .gltf, .glb or .bvh files found".into());
+    }
+    let bar = ProgressBar::new(files.len() as u64);
+    if std::io::stderr().is_terminal() {
+        bar.set_style(
+            ProgressStyle::with_template("{bar:40} {pos}/{len} {msg}")
+                .map_err(|e| e.to_string())?,
+        );
+    } else {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    let results: Vec<Result<Vec<Row>, String>> = files
+        .par_iter()
+        .map(|f| {
+            let r = compress_file(f, args);
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut rows = Vec::new();
+    let mut failures = Vec::new();
+    for r in results {
+        match r {
+            Ok(mut v) => rows.append(&mut v),
+            Err(e) => failures.push(e),
+        }
+    }
+    if let Some(out) = &args.out {
+        write_outputs(out, &rows)?;
+    }
+    if args.json {
+        for r in &rows {
+            let v = serde_json::json!({
+                "file": r.file, "clip": r.clip, "clip_index": r.clip_index, "joints": r.joints,
+                "samples": r.samples, "raw_bytes": r.raw_bytes, "compressed_bytes": r.compressed_bytes,
+                "ratio": r.ratio, "max_error_cm": r.max_error_cm, "p99_error_cm": r.p99_error_cm,
+                "share_under_threshold": r.share_under, "seconds": r.seconds,
+            });
+            println!("{v}");
+        }
+    } else {
+        println!(
+            "{:<28} {:<22} {:>6} {:>7} {:>10} {:>10} {:>7} {:>9} {:>9} {:>7}",
+            "file",
+            "clip",
+            "joints",
+            "samples",
+            "raw B",
+            "packed B",
+            "ratio",
+            "max cm",
+            "p99 cm",
+            "secs"
+        );
+        for r in &rows {
+            let file = Path::new(&r.file)
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            println!(
+                "{:<28} {:<22} {:>6} {:>7} {:>10} {:>10} {:>7.2} {:>9.5} {:>9.5} {:>7.3}",
+                file,
+                r.clip,
+                r.joints,
+                r.samples,
+                r.raw_bytes,
+                r.compressed_bytes,
+                r.ratio,
+                r.max_error_cm,
+                r.p99_error_cm,
+                r.seconds
+            );
+        }
+        let raw: usize = rows.iter().map(|r| r.raw_bytes).sum();
+        let packed: usize = rows.iter().map(|r| r.compressed_bytes).sum();
+        let max = rows.iter().map(|r| r.max_error_cm).fold(0.0, f32::max);
+        println!(
+            "total: {} clips, {raw} → {packed} bytes, ratio {:.2}, max error {max:.5} cm",
+            rows.len(),
+            raw as f64 / packed.max(1) as f64
+        );
+    }
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(failures.join("; "))
+    }
+}
+
+fn write_outputs(out: &Path, rows: &[Row]) -> Result<(), String> {
+    if rows.len() == 1 && !out.is_dir() {
+        return std::fs::write(out, &rows[0].bytes).map_err(|e| format!("{}: {e}", out.display()));
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    for r in rows {
+        let path = out.join(format!("{}.{}.mrnc", r.stem, r.clip_index));
+        std::fs::write(&path, &r.bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(())
+}

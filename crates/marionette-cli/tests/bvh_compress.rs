@@ -1,0 +1,102 @@
+//! `.bvh` in `info`, and `marionette compress` on BVH takes and glTF files.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn assets() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets")
+}
+
+fn marionette(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_marionette"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn info_reads_bvh() {
+    let file = assets().join("bvh/131_01.bvh");
+    let (ok, out, err) = marionette(&["info", file.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("BVH"), "{out}");
+    assert!(out.contains("38"), "{out}");
+}
+
+#[test]
+fn compress_json_reports_every_field_within_the_threshold() {
+    let file = assets().join("bvh/131_01.bvh");
+    let (ok, out, err) = marionette(&[
+        "compress",
+        file.to_str().unwrap(),
+        "--units-per-cm",
+        "0.177165",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 1, "{out}");
+    let v: serde_json::Value = serde_json::from_str(lines[0]).unwrap();
+    for key in [
+        "raw_bytes",
+        "compressed_bytes",
+        "ratio",
+        "max_error_cm",
+        "p99_error_cm",
+        "seconds",
+    ] {
+        assert!(v[key].is_number(), "{key} missing: {v}");
+    }
+    assert!(v["max_error_cm"].as_f64().unwrap() <= 0.01, "{v}");
+    assert!(v["ratio"].as_f64().unwrap() > 5.0, "{v}");
+    assert!(v["compressed_bytes"].as_u64().unwrap() < v["raw_bytes"].as_u64().unwrap());
+}
+
+#[test]
+fn compress_a_folder_in_parallel_with_one_table_and_out_files() {
+    let dir = std::env::temp_dir().join(format!("marionette-compress-{}", std::process::id()));
+    let (ok, out, err) = marionette(&[
+        "compress",
+        assets().join("bvh").to_str().unwrap(),
+        "--error",
+        "0.05",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.starts_with("file"), "{out}");
+    assert!(out.contains("total: 4 clips"), "{out}");
+    for stem in ["01_01", "131_01", "131_03", "pirouette"] {
+        let bytes = std::fs::read(dir.join(format!("{stem}.0.mrnc"))).unwrap();
+        let clip = marionette_core::compress::CompressedClip::from_bytes(bytes).unwrap();
+        assert_eq!(clip.name(), stem);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn compress_gltf_clip_by_name_and_bad_input() {
+    let file = assets().join("gltf/Fox.glb");
+    let (ok, out, err) = marionette(&[
+        "compress",
+        file.to_str().unwrap(),
+        "--clip",
+        "Walk",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.lines().next().unwrap()).unwrap();
+    assert_eq!(v["clip"], "Walk");
+    assert!(v["max_error_cm"].as_f64().unwrap() <= 0.01, "{v}");
+    let (ok, _, err) = marionette(&["compress", file.to_str().unwrap(), "--clip", "Nope"]);
+    assert!(!ok);
+    assert!(err.contains("no clip 'Nope'"), "{err}");
+    let (ok, _, err) = marionette(&["compress", file.to_str().unwrap(), "--error", "0"]);
+    assert!(!ok);
+    assert!(err.contains("error_threshold_cm"), "{err}");
+}
