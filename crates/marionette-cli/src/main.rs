@@ -5,6 +5,7 @@ mod events;
 mod info;
 mod load;
 mod playback_args;
+mod render;
 mod sample;
 
 use clap::{Parser, Subcommand};
@@ -37,6 +38,8 @@ enum Command {
     Events(events::EventsArgs),
     /// Compress clips under ACL's error metric and report size, ratio and error.
     Compress(compress::CompressArgs),
+    /// Render a clip on the GPU to an animated GIF, PNG frames or a contact sheet.
+    Render(render::RenderArgs),
 }
 
 fn main() -> ExitCode {
@@ -44,6 +47,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info { file, json } => info::run(&file, json),
         Command::Sample(args) => sample::run(&args),
+        Command::Render(args) => render::run(&args),
         Command::Compress(args) => compress::run(&args),
         Command::Events(args) => events::run(&args),
     };

@@ -119,7 +119,8 @@ impl Camera {
         } else {
             (bounds.center(), (bounds.diagonal() * 0.5).max(1e-4))
         };
-        let fit = radius / (fov_y_deg.to_radians() * 0.5).sin() * 1.05;
+        // The bounding sphere of the box is loose for most shapes: 0.85 of its fit distance.
+        let fit = radius / (fov_y_deg.to_radians() * 0.5).sin() * 0.85;
         Camera {
             target,
             yaw_deg,

@@ -36,6 +36,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod animation;
 mod camera;
 mod error;
 pub mod geometry;
@@ -46,6 +47,7 @@ mod renderer;
 mod scene;
 pub mod shapes;
 
+pub use animation::{render_clip, FrameOptions};
 pub use camera::{clip_bounds, pose_bounds, Aabb, Camera};
 pub use error::{RenderError, DRIVER_HINT};
 pub use gpu::{Gpu, OverlayVertex, COLOR_FORMAT, DEPTH_FORMAT, SAMPLE_COUNT};

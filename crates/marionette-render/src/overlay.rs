@@ -67,12 +67,10 @@ impl Overlay {
             }
             let p = pose.model[j].w_axis.truncate();
             let parent = model.skeleton.parents()[j];
-            if parent != NO_PARENT {
-                if shown.get(parent as usize) == Some(&true) {
-                    let q = pose.model[parent as usize].w_axis.truncate();
-                    self.lines_on_top.push(vertex(q, bone));
-                    self.lines_on_top.push(vertex(p, bone));
-                }
+            if parent != NO_PARENT && shown.get(parent as usize) == Some(&true) {
+                let q = pose.model[parent as usize].w_axis.truncate();
+                self.lines_on_top.push(vertex(q, bone));
+                self.lines_on_top.push(vertex(p, bone));
             }
             let r = dot_radius;
             for sx in [-r, r] {

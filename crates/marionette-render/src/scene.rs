@@ -153,7 +153,7 @@ impl GpuModel {
             ],
         });
         let textures = Textures::new(gpu, materials, &mut warnings);
-        let max_binding = gpu.device.limits().max_storage_buffer_binding_size as u64;
+        let max_binding = gpu.device.limits().max_storage_buffer_binding_size;
         let mut draws = Vec::new();
         for (i, inst) in model.instances.iter().enumerate() {
             let mesh = &model.meshes[inst.mesh];

@@ -118,8 +118,8 @@ fn synthetic_model(rng: &mut Rng) -> Model {
     let (skeleton, _) = Skeleton::new(&defs).unwrap();
     let mut pose = Vec::new();
     let mut m = Mat4::IDENTITY;
-    for j in 0..9 {
-        m *= defs[j].rest.to_mat4();
+    for def in &defs {
+        m *= def.rest.to_mat4();
         pose.push(m.inverse());
     }
     let skin = Skin::new("skin".into(), (0..9).collect(), Some(pose), 9).unwrap();
