@@ -32,9 +32,11 @@ pub mod playback;
 pub mod sampling;
 pub mod skeleton;
 pub mod skin;
+pub mod sprite;
 pub mod sync;
 pub mod time;
 pub mod transform;
+pub mod vertex_cache;
 
 pub use blend::{
     difference_clip, difference_pose, lerp_poses, AdditiveLayer, BlendError, BlendJob, BlendLayer,
