@@ -7,6 +7,7 @@ mod load;
 mod playback_args;
 mod render;
 mod sample;
+mod timeline;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;

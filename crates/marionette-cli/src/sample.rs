@@ -22,6 +22,10 @@ pub struct SampleArgs {
     pub json: bool,
     #[command(flatten)]
     pub playback: crate::playback_args::PlaybackArgs,
+    /// A declarative timeline (TOML, see docs/TIMELINE.md) instead of `--clip` and the
+    /// playback options; `--time` is then global time since spawn.
+    #[arg(long, value_name = "FILE.toml")]
+    pub timeline: Option<PathBuf>,
 }
 
 #[derive(Serialize)]
@@ -137,13 +141,20 @@ pub fn capture(asset: &Asset, time: f64, buffers: &PoseBuffers) -> Result<Sample
 }
 
 pub fn run(args: &SampleArgs) -> Result<(), String> {
+    if let Some(timeline) = &args.timeline {
+        return crate::timeline::run(args, timeline);
+    }
     let asset = load(&args.file)?;
     if let Some(t) = args.times.iter().find(|t| !t.is_finite()) {
         return Err(format!("--time {t} is not a finite number of seconds"));
     }
     let model = &asset.model;
     let plan = match &args.clip {
-        Some(spec) => Some(crate::playback_args::Plan::new(&asset, spec, &args.playback)?),
+        Some(spec) => Some(crate::playback_args::Plan::new(
+            &asset,
+            spec,
+            &args.playback,
+        )?),
         None => None,
     };
     let clip = plan.as_ref().map(|p| p.base_clip());
@@ -203,7 +214,12 @@ fn print_text(out: &Output) {
     } else {
         println!("rest pose");
     }
-    for s in &out.samples {
+    print_samples(&out.samples);
+}
+
+/// The text form of the samples (shared with `--timeline`).
+pub fn print_samples(samples: &[SampleOut]) {
+    for s in samples {
         println!("t = {} s", s.time);
         for n in &s.nodes {
             let w = &n.world;

@@ -1,0 +1,533 @@
+//! `marionette sample FILE --timeline FILE.toml --time T`: a small declarative timeline, a
+//! scripted non-interactive sequence as in an in-game cinematic. See `docs/TIMELINE.md`.
+//!
+//! ## Schema
+//! ```toml
+//! [[entry]]                 # one per clip (or sync group), in order of `start`
+//! name  = "walk"            # optional label, used in error messages
+//! clip  = "Walk"            # clip name, or index (integer)
+//! weight = 1.0              # optional: weight of `clip` when `blend` is given
+//! start = 1.0               # global seconds (since spawn) at which the entry starts
+//! rate  = 1.0               # optional, default 1; negative plays in reverse
+//! loop  = "repeat"          # optional: once (default), repeat, pingpong
+//! blend = [{ clip = "Run", weight = 0.5 }]  # optional further clips blended in
+//! sync  = "phase"           # optional: `clip` and `blend` run as one sync group
+//!
+//! [entry.fade]              # optional: cross-fade from the previous entry
+//! duration = 0.5            # seconds, finite and >= 0 (0 cuts)
+//! curve = "smoothstep"      # optional: linear (default) or smoothstep
+//! sync = "phase"            # optional: run both clips as a sync group during the fade
+//! ```
+//!
+//! Each entry maps one-to-one onto the options of a plain `sample` invocation
+//! (`--clip CLIP[:WEIGHT] --blend ... --sync phase --start --rate --loop`) and is evaluated
+//! by the same [`Plan`]. Entry `i` is shown from its `start` until entry `i + 1` starts;
+//! before the first start the first entry holds its start pose. During a fade into entry
+//! `i` (from `start` to `start + duration`) the two entries' local poses are blended with
+//! the target weight `w` of a core [`CrossFade`] (`lerp_poses`: translation and scale lerp,
+//! rotation nlerp), morph weights lerp with the same `w`.
+//!
+//! A phase-synced fade (`fade.sync = "phase"`, single-clip entries with `loop = "repeat"`
+//! and `rate > 0` on both sides) runs the two clips as a core [`SyncGroup`] with weights
+//! `(1 − w, w)` and member cycles `dᵢ / rateᵢ`, starting at the source's phase when the
+//! fade begins; the group is advanced in fixed steps of [`SYNC_STEP_SECS`] (weights at each
+//! step's midpoint) and evaluated by a [`SyncedBlendJob`]. After the fade the target keeps
+//! the phase the group reached (its effective start is moved accordingly), so nothing
+//! jumps. Its own `start` is then only the time the fade begins.
+//!
+//! Rules (each violation is one error line naming the file, the entry and the field): at
+//! least one entry; `start` strictly increasing; a fade must end no later than the next
+//! entry's start (so at most two entries are ever blended) and the first entry has no fade;
+//! every number finite; weights `>= 0`; unknown keys are errors.
+
+use crate::load::{load, Asset};
+use crate::playback_args::{Plan, PlaybackArgs};
+use crate::sample::{capture, print_samples, resolve_clip, Output, SampleArgs};
+use marionette_core::{
+    lerp_poses, CrossFade, FadeCurve, JointAccum, LoopMode, Playback, PoseBuffers, SamplingContext,
+    SyncGroup, SyncedBlendJob,
+};
+use serde::Deserialize;
+use std::path::Path;
+
+/// Step of the sync-group integration during a phase-synced fade, seconds.
+pub const SYNC_STEP_SECS: f64 = 0.001;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TimelineFile {
+    #[serde(default, rename = "entry")]
+    entries: Vec<EntrySpec>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EntrySpec {
+    name: Option<String>,
+    clip: ClipSpec,
+    weight: Option<f64>,
+    start: f64,
+    rate: Option<f64>,
+    #[serde(rename = "loop")]
+    loop_mode: Option<String>,
+    #[serde(default)]
+    blend: Vec<BlendSpec>,
+    sync: Option<String>,
+    fade: Option<FadeSpec>,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum ClipSpec {
+    Index(i64),
+    Name(String),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BlendSpec {
+    clip: ClipSpec,
+    weight: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FadeSpec {
+    duration: f64,
+    curve: Option<String>,
+    sync: Option<String>,
+}
+
+/// A resolved entry.
+struct Entry {
+    /// The global time the entry begins to show (its `start`).
+    start: f64,
+    plan: Plan,
+    /// Single-clip entries: (clip, rate, loop mode, effective start) for phase sync.
+    single: Option<Single>,
+    fade: Option<Fade>,
+}
+
+#[derive(Clone, Copy)]
+struct Single {
+    clip: usize,
+    rate: f64,
+    mode: LoopMode,
+    start: f64,
+}
+
+struct Fade {
+    fade: CrossFade,
+    sync: Option<SyncedFade>,
+}
+
+/// A phase-synced fade from clip `clips[0]` into `clips[1]`.
+struct SyncedFade {
+    clips: [usize; 2],
+    /// Member cycles in global seconds, `dᵢ / rateᵢ`.
+    cycles: [f64; 2],
+    /// Phase of the source when the fade starts.
+    start_ratio: f64,
+}
+
+impl SyncedFade {
+    /// The group's phase at global `t` within the fade.
+    fn ratio_at(&self, fade: &CrossFade, t: f64) -> Result<f64, String> {
+        let t0 = fade.start_secs();
+        let span = (t.min(fade.end_secs()) - t0).max(0.0);
+        let mut group = SyncGroup::at_ratio(self.start_ratio).map_err(|e| e.to_string())?;
+        let steps = (span / SYNC_STEP_SECS).ceil() as u64;
+        if steps == 0 {
+            return Ok(group.ratio());
+        }
+        let h = span / steps as f64;
+        for s in 0..steps {
+            let w = fade
+                .target_weight(t0 + (s as f64 + 0.5) * h)
+                .map_err(|e| e.to_string())? as f32;
+            group
+                .advance(h, &[1.0 - w, w], &self.cycles)
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(group.ratio())
+    }
+}
+
+/// A parsed, validated timeline.
+pub struct Timeline {
+    entries: Vec<Entry>,
+}
+
+/// One line for a TOML error: `FILE:LINE:COL: entry N (field): message`.
+fn toml_error(file: &str, text: &str, e: &toml::de::Error) -> String {
+    let message = e.message().trim().replace('\n', " ");
+    let Some(span) = e.span() else {
+        return format!("{file}: {message}");
+    };
+    let before = &text[..span.start.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+    // The entry: `[[entry]]` headers up to and including the error's line.
+    let line_end = text[before.len()..]
+        .find('\n')
+        .map_or(text.len(), |i| before.len() + i);
+    let headers = text[..line_end]
+        .lines()
+        .filter(|l| l.trim_start().starts_with("[[entry]]"))
+        .count();
+    let this_line = text[..line_end].lines().last().unwrap_or("").trim();
+    let key = this_line
+        .split_once('=')
+        .map(|(k, _)| k.trim())
+        .filter(|k| !k.is_empty() && !k.starts_with('['));
+    let mut at = String::new();
+    if headers > 0 {
+        at.push_str(&format!(" entry {}", headers - 1));
+    }
+    if let Some(k) = key {
+        at.push_str(&format!(
+            "{}field `{k}`",
+            if at.is_empty() { " " } else { ", " }
+        ));
+    }
+    if at.is_empty() {
+        format!("{file}:{line}:{col}: {message}")
+    } else {
+        format!("{file}:{line}:{col}:{at}: {message}")
+    }
+}
+
+fn clip_index(asset: &Asset, spec: &ClipSpec) -> Result<usize, String> {
+    match spec {
+        ClipSpec::Name(name) => resolve_clip(asset, name),
+        ClipSpec::Index(i) => usize::try_from(*i)
+            .ok()
+            .filter(|&i| i < asset.model.clips.len())
+            .ok_or_else(|| {
+                format!(
+                    "clip index {i} out of range ({} clips)",
+                    asset.model.clips.len()
+                )
+            }),
+    }
+}
+
+fn finite(what: &str, v: f64) -> Result<f64, String> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{what} {v} is not a finite number"))
+    }
+}
+
+fn weight(what: &str, v: f64) -> Result<f32, String> {
+    let w = finite(what, v)?;
+    if w < 0.0 {
+        return Err(format!("{what} {w} must be >= 0"));
+    }
+    Ok(w as f32)
+}
+
+fn phase(what: &str, sync: &Option<String>) -> Result<bool, String> {
+    match sync.as_deref() {
+        None => Ok(false),
+        Some("phase") => Ok(true),
+        Some(other) => Err(format!("{what} '{other}': expected \"phase\"")),
+    }
+}
+
+impl Timeline {
+    /// Parses and validates `text` (the contents of `file`) against `asset`.
+    pub fn parse(file: &str, text: &str, asset: &Asset) -> Result<Timeline, String> {
+        let spec: TimelineFile = toml::from_str(text).map_err(|e| toml_error(file, text, &e))?;
+        if spec.entries.is_empty() {
+            return Err(format!(
+                "{file}: no [[entry]] tables (a timeline needs at least one)"
+            ));
+        }
+        let mut entries: Vec<Entry> = Vec::with_capacity(spec.entries.len());
+        let mut previous: Option<(f64, String)> = None;
+        for (i, e) in spec.entries.iter().enumerate() {
+            let label = match &e.name {
+                Some(n) => format!("{file}: entry {i} ('{n}')"),
+                None => format!("{file}: entry {i}"),
+            };
+            let fail = |m: String| format!("{label}: {m}");
+            let start = finite("start", e.start).map_err(fail)?;
+            let rate = finite("rate", e.rate.unwrap_or(1.0)).map_err(fail)?;
+            let mode: LoopMode = e
+                .loop_mode
+                .as_deref()
+                .unwrap_or("once")
+                .parse()
+                .map_err(|m| fail(format!("loop: {m}")))?;
+            let clip = clip_index(asset, &e.clip).map_err(|m| fail(format!("clip: {m}")))?;
+            let base_weight = e
+                .weight
+                .map(|w| weight("weight", w))
+                .transpose()
+                .map_err(fail)?;
+            let mut blend = Vec::with_capacity(e.blend.len());
+            for (j, b) in e.blend.iter().enumerate() {
+                let c = clip_index(asset, &b.clip)
+                    .map_err(|m| fail(format!("blend[{j}].clip: {m}")))?;
+                let w = weight(&format!("blend[{j}].weight"), b.weight).map_err(fail)?;
+                blend.push(format!("{c}:{w}"));
+            }
+            let sync = phase("sync", &e.sync).map_err(fail)?;
+            if let Some((prev, prev_label)) = &previous {
+                if start <= *prev {
+                    return Err(fail(format!(
+                        "start {start} is not after the start {prev} of {prev_label} \
+                         (entries must be in increasing order of start)"
+                    )));
+                }
+            }
+            // Phase-synced fades re-anchor the target: compute its effective start first.
+            let mut effective_start = start;
+            let fade = match &e.fade {
+                None => None,
+                Some(f) => {
+                    if i == 0 {
+                        return Err(fail(
+                            "fade: the first entry has no previous entry to fade from".into(),
+                        ));
+                    }
+                    let duration = finite("fade.duration", f.duration).map_err(fail)?;
+                    if duration < 0.0 {
+                        return Err(fail(format!("fade.duration {duration} must be >= 0")));
+                    }
+                    let curve: FadeCurve = f
+                        .curve
+                        .as_deref()
+                        .unwrap_or("linear")
+                        .parse()
+                        .map_err(|m| fail(format!("fade.curve: {m}")))?;
+                    let fade = CrossFade::new(start, duration, curve)
+                        .map_err(|m| fail(format!("fade: {m}")))?;
+                    let sync = if phase("fade.sync", &f.sync).map_err(fail)? {
+                        let source = entries[i - 1].single;
+                        let target = (e.blend.is_empty() && !sync).then_some(Single {
+                            clip,
+                            rate,
+                            mode,
+                            start,
+                        });
+                        let (Some(a), Some(b)) = (source, target) else {
+                            return Err(fail(
+                                "fade.sync: both entries must be single clips (no blend, no sync)"
+                                    .into(),
+                            ));
+                        };
+                        for (s, which) in [(a, "previous"), (b, "this")] {
+                            if s.mode != LoopMode::Repeat || s.rate <= 0.0 {
+                                return Err(fail(format!(
+                                    "fade.sync: the {which} entry must have loop = \"repeat\" and rate > 0"
+                                )));
+                            }
+                        }
+                        let duration_of = |c: usize| f64::from(asset.model.clips[c].duration);
+                        let (da, db) = (duration_of(a.clip), duration_of(b.clip));
+                        if da <= 0.0 || db <= 0.0 {
+                            return Err(fail("fade.sync: a clip has zero length".into()));
+                        }
+                        let source_pb = Playback::new(da, a.start, a.rate, a.mode, None)
+                            .map_err(|m| fail(format!("fade.sync: {m}")))?;
+                        let synced = SyncedFade {
+                            clips: [a.clip, b.clip],
+                            cycles: [da / a.rate, db / b.rate],
+                            start_ratio: source_pb
+                                .ratio(start)
+                                .map_err(|m| fail(format!("fade.sync: {m}")))?,
+                        };
+                        let end_ratio = synced.ratio_at(&fade, fade.end_secs()).map_err(fail)?;
+                        effective_start = fade.end_secs() - end_ratio * synced.cycles[1];
+                        Some(synced)
+                    } else {
+                        None
+                    };
+                    Some(Fade { fade, sync })
+                }
+            };
+            if let Some(prev) = entries.last() {
+                if let Some(f) = &prev.fade {
+                    if f.fade.end_secs() > start {
+                        return Err(fail(format!(
+                            "start {start} overlaps the fade of {} which ends at {}",
+                            previous.as_ref().map_or("", |p| p.1.as_str()),
+                            f.fade.end_secs()
+                        )));
+                    }
+                }
+            }
+            let clip_arg = match base_weight {
+                Some(w) => format!("{clip}:{w}"),
+                None => clip.to_string(),
+            };
+            let args = PlaybackArgs {
+                rate,
+                start: effective_start,
+                loop_mode: mode.as_str().to_string(),
+                blend,
+                sync: sync.then(|| "phase".to_string()),
+                additive: None,
+                mask: None,
+            };
+            let plan = Plan::new(asset, &clip_arg, &args).map_err(fail)?;
+            let single = (e.blend.is_empty() && !sync).then_some(Single {
+                clip,
+                rate,
+                mode,
+                start: effective_start,
+            });
+            entries.push(Entry {
+                start,
+                plan,
+                single,
+                fade,
+            });
+            previous = Some((
+                start,
+                match &e.name {
+                    Some(n) => format!("entry {i} ('{n}')"),
+                    None => format!("entry {i}"),
+                },
+            ));
+        }
+        Ok(Timeline { entries })
+    }
+
+    /// Index of the entry shown at global `t` (the first one before every start).
+    fn entry_at(&self, t: f64) -> usize {
+        self.entries.iter().rposition(|e| e.start <= t).unwrap_or(0)
+    }
+
+    /// Evaluates the pose at global time `t` into `out` (model matrices included);
+    /// `scratch` is a second set of buffers of the same model.
+    pub fn evaluate(
+        &self,
+        asset: &Asset,
+        t: f64,
+        out: &mut PoseBuffers,
+        scratch: &mut PoseBuffers,
+    ) -> Result<(), String> {
+        if !t.is_finite() {
+            return Err(format!("--time {t} is not a finite number of seconds"));
+        }
+        let model = &asset.model;
+        let k = self.entry_at(t);
+        let entry = &self.entries[k];
+        let Some(fade) = entry.fade.as_ref().filter(|f| !f.fade.is_done(t)) else {
+            return entry.plan.evaluate(asset, t, out);
+        };
+        let w = fade.fade.target_weight(t).map_err(|e| e.to_string())? as f32;
+        match &fade.sync {
+            None => {
+                self.entries[k - 1].plan.evaluate(asset, t, scratch)?;
+                entry.plan.evaluate(asset, t, out)?;
+                let target = out.local.clone();
+                lerp_poses(&scratch.local, &target, w, &mut out.local)
+                    .map_err(|e| e.to_string())?;
+                for (o, s) in out.weights.iter_mut().zip(&scratch.weights) {
+                    *o = *s + (*o - *s) * w;
+                }
+            }
+            Some(sync) => {
+                let ratio = sync.ratio_at(&fade.fade, t)?;
+                let clips = [&model.clips[sync.clips[0]], &model.clips[sync.clips[1]]];
+                let mut contexts = [
+                    SamplingContext::new(clips[0]),
+                    SamplingContext::new(clips[1]),
+                ];
+                let mut poses = [model.rest_local().to_vec(), model.rest_local().to_vec()];
+                let mut accum = vec![JointAccum::default(); model.skeleton.joint_count()];
+                model.reset_to_rest(out).map_err(|e| e.to_string())?;
+                SyncedBlendJob {
+                    clips: &clips,
+                    weights: &[1.0 - w, w],
+                    ratio,
+                    contexts: &mut contexts,
+                    poses: &mut poses,
+                    rest: model.rest_local(),
+                    morph_weights: &mut out.weights,
+                    weight_offsets: model.weight_offsets(),
+                    scratch: &mut accum,
+                    output: &mut out.local,
+                }
+                .run()
+                .map_err(|e| e.to_string())?;
+            }
+        }
+        model.finish_pose(out).map_err(|e| e.to_string())
+    }
+}
+
+/// Flags of `sample` that `--timeline` replaces.
+fn conflicting(args: &SampleArgs) -> Vec<&'static str> {
+    let p = &args.playback;
+    let mut out = Vec::new();
+    if args.clip.is_some() {
+        out.push("--clip");
+    }
+    if p.rate != 1.0 {
+        out.push("--rate");
+    }
+    if p.start != 0.0 {
+        out.push("--start");
+    }
+    if p.loop_mode != "once" {
+        out.push("--loop");
+    }
+    if !p.blend.is_empty() {
+        out.push("--blend");
+    }
+    if p.sync.is_some() {
+        out.push("--sync");
+    }
+    if p.additive.is_some() {
+        out.push("--additive");
+    }
+    if p.mask.is_some() {
+        out.push("--mask");
+    }
+    out
+}
+
+/// `sample --timeline`.
+pub fn run(args: &SampleArgs, timeline: &Path) -> Result<(), String> {
+    let shown = timeline.display().to_string();
+    let conflicts = conflicting(args);
+    if !conflicts.is_empty() {
+        return Err(format!(
+            "--timeline {shown} cannot be combined with {} (the timeline file sets the clips and their playback)",
+            conflicts.join(", ")
+        ));
+    }
+    if let Some(t) = args.times.iter().find(|t| !t.is_finite()) {
+        return Err(format!("--time {t} is not a finite number of seconds"));
+    }
+    let text = std::fs::read_to_string(timeline).map_err(|e| format!("{shown}: {e}"))?;
+    let asset = load(&args.file)?;
+    let timeline = Timeline::parse(&shown, &text, &asset)?;
+    let mut buffers = asset.model.pose_buffers();
+    let mut scratch = asset.model.pose_buffers();
+    let mut samples = Vec::with_capacity(args.times.len());
+    for &t in &args.times {
+        timeline.evaluate(&asset, t, &mut buffers, &mut scratch)?;
+        samples.push(capture(&asset, t, &buffers)?);
+    }
+    let out = Output {
+        clip: None,
+        samples,
+    };
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&out).map_err(|e| e.to_string())?
+        );
+    } else {
+        println!("timeline {shown}: {} entries", timeline.entries.len());
+        print_samples(&out.samples);
+    }
+    Ok(())
+}
