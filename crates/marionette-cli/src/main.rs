@@ -1,5 +1,6 @@
 //! `marionette`: inspect and sample animation assets from the command line.
 
+mod bench;
 mod compress;
 mod events;
 mod info;
@@ -41,6 +42,8 @@ enum Command {
     Compress(compress::CompressArgs),
     /// Render a clip on the GPU to an animated GIF, PNG frames or a contact sheet.
     Render(render::RenderArgs),
+    /// Time the runtime's stages (sampling, blending, local-to-model, skinning, crowds) on a file.
+    Bench(bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +52,7 @@ fn main() -> ExitCode {
         Command::Info { file, json } => info::run(&file, json),
         Command::Sample(args) => sample::run(&args),
         Command::Render(args) => render::run(&args),
+        Command::Bench(args) => bench::run(&args),
         Command::Compress(args) => compress::run(&args),
         Command::Events(args) => events::run(&args),
     };

@@ -5,8 +5,11 @@ use glam::Vec3;
 /// Joint influences of a skinned primitive: `per_vertex` (joint, weight) pairs per vertex.
 ///
 /// Joint numbers index the skin's joint list. Built by [`Influences::new`], which
-/// renormalizes weights to sum to 1 and gives an all-zero vertex to its first joint.
+/// renormalizes weights to sum to 1, gives an all-zero vertex to its first joint, and sorts
+/// each vertex's influences by decreasing weight, so zero weights come last and the skinning
+/// kernel stops at the first one.
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct Influences {
     pub per_vertex: usize,
     pub joints: Vec<u16>,
@@ -15,6 +18,9 @@ pub struct Influences {
     pub renormalized_vertices: usize,
     /// How many vertices had all-zero weights and now follow their first joint.
     pub zero_weight_vertices: usize,
+    /// Largest joint number with a non-zero weight (`None` without vertices): a palette
+    /// must be longer than this.
+    pub max_weighted_joint: Option<u16>,
 }
 
 /// Why influences were rejected.
@@ -42,7 +48,7 @@ impl Influences {
     /// Validates against the skin's joint count and renormalizes the weights.
     pub fn new(
         per_vertex: usize,
-        joints: Vec<u16>,
+        mut joints: Vec<u16>,
         mut weights: Vec<f32>,
         joint_count: usize,
     ) -> Result<Self, InfluenceError> {
@@ -59,7 +65,7 @@ impl Influences {
         let mut renormalized = 0;
         let mut zero = 0;
         for (v, (js, ws)) in joints
-            .chunks_exact(per_vertex)
+            .chunks_exact_mut(per_vertex)
             .zip(weights.chunks_exact_mut(per_vertex))
             .enumerate()
         {
@@ -99,8 +105,24 @@ impl Influences {
                 let inv = 1.0 / sum;
                 ws.iter_mut().for_each(|w| *w *= inv);
             }
+            // Insertion sort by decreasing weight (stable: equal weights keep file order).
+            for i in 1..per_vertex {
+                let mut k = i;
+                while k > 0 && ws[k] > ws[k - 1] {
+                    ws.swap(k, k - 1);
+                    js.swap(k, k - 1);
+                    k -= 1;
+                }
+            }
         }
+        let max_weighted_joint = joints
+            .iter()
+            .zip(&weights)
+            .filter(|(_, &w)| w > 0.0)
+            .map(|(&j, _)| j)
+            .max();
         Ok(Influences {
+            max_weighted_joint,
             per_vertex,
             joints,
             weights,

@@ -8,7 +8,7 @@
 use crate::local_to_model::{check_len, JobError};
 use crate::mesh::Influences;
 use crate::skeleton::JointIndex;
-use glam::{Mat3, Mat4, Vec3, Vec4};
+use glam::{Mat3, Mat4, Vec3, Vec3A, Vec4};
 
 /// A skin: a view of some skeleton joints with their inverse bind matrices.
 #[derive(Clone, Debug, PartialEq)]
@@ -128,52 +128,75 @@ pub fn skin_vertices(
             reason: "is empty".into(),
         });
     }
-    let k = influences.per_vertex;
-    let blend = |v: usize| -> Mat4 {
-        let js = &influences.joints[v * k..(v + 1) * k];
-        let ws = &influences.weights[v * k..(v + 1) * k];
-        let mut cols = [Vec4::ZERO; 4];
-        for (&j, &w) in js.iter().zip(ws) {
-            if w == 0.0 {
-                continue;
-            }
-            let m = &palette[j as usize];
-            cols[0] += m.x_axis * w;
-            cols[1] += m.y_axis * w;
-            cols[2] += m.z_axis * w;
-            cols[3] += m.w_axis * w;
-        }
-        Mat4::from_cols(cols[0], cols[1], cols[2], cols[3])
-    };
     // Influences with weight 0 are skipped, so only weighted joints must be in the palette.
-    if let Some((&j, _)) = influences
-        .joints
-        .iter()
-        .zip(&influences.weights)
-        .find(|(&j, &w)| w != 0.0 && j as usize >= palette_len)
+    if let Some(j) = influences
+        .max_weighted_joint
+        .filter(|&j| j as usize >= palette_len)
     {
         return Err(JobError::Invalid {
             what: "skinning influences",
             reason: format!("joint {j} is past the palette of {palette_len}"),
         });
     }
+    let k = influences.per_vertex;
+    let vertices = influences
+        .joints
+        .chunks_exact(k)
+        .zip(influences.weights.chunks_exact(k));
     match (normals, out_normals) {
         (Some(normals), Some(out_normals)) => {
             check_len("skinned normals", n, out_normals.len())?;
             check_len("normals", n, normals.len())?;
-            for v in 0..n {
-                let m = blend(v);
-                out_positions[v] = m.transform_point3(positions[v]);
-                out_normals[v] = transform_normal(&m, normals[v]);
+            for ((((js, ws), &p), &nrm), (op, on)) in vertices
+                .zip(positions)
+                .zip(normals)
+                .zip(out_positions.iter_mut().zip(out_normals.iter_mut()))
+            {
+                let [c0, c1, c2, c3] = blend_columns(palette, js, ws);
+                *op = (c0 * p.x + c1 * p.y + c2 * p.z + c3).truncate();
+                *on = cofactor_normal(c0, c1, c2, nrm);
             }
         }
         _ => {
-            for v in 0..n {
-                out_positions[v] = blend(v).transform_point3(positions[v]);
+            for (((js, ws), &p), op) in vertices.zip(positions).zip(out_positions.iter_mut()) {
+                let [c0, c1, c2, c3] = blend_columns(palette, js, ws);
+                *op = (c0 * p.x + c1 * p.y + c2 * p.z + c3).truncate();
             }
         }
     }
     Ok(())
+}
+
+/// The columns of `Σ wᵢ · palette[jᵢ]` over one vertex's influences (sorted by decreasing
+/// weight, so the first zero weight ends them).
+#[inline(always)]
+fn blend_columns(palette: &[Mat4], joints: &[u16], weights: &[f32]) -> [Vec4; 4] {
+    let mut cols = [Vec4::ZERO; 4];
+    for (&j, &w) in joints.iter().zip(weights) {
+        if w == 0.0 {
+            break;
+        }
+        let m = &palette[j as usize];
+        cols[0] += m.x_axis * w;
+        cols[1] += m.y_axis * w;
+        cols[2] += m.z_axis * w;
+        cols[3] += m.w_axis * w;
+    }
+    cols
+}
+
+/// `n` through the cofactor of the 3×3 with columns `c0, c1, c2` (SIMD `Vec3A`), normalized.
+#[inline(always)]
+fn cofactor_normal(c0: Vec4, c1: Vec4, c2: Vec4, n: Vec3) -> Vec3 {
+    let (a0, a1, a2) = (
+        Vec3A::from_vec4(c0),
+        Vec3A::from_vec4(c1),
+        Vec3A::from_vec4(c2),
+    );
+    let (x0, x1, x2) = (a1.cross(a2), a2.cross(a0), a0.cross(a1));
+    let r = x0 * n.x + x1 * n.y + x2 * n.z;
+    let r = if a0.dot(x0) < 0.0 { -r } else { r };
+    Vec3::from(r.normalize_or_zero())
 }
 
 /// Transforms a normal by the cofactor matrix of `m`'s upper 3×3 and normalizes it.
@@ -203,6 +226,51 @@ mod tests {
         assert!(n2.dot(m.transform_vector3(u)).abs() < 1e-5);
         assert!(n2.dot(m.transform_vector3(w)).abs() < 1e-5);
         assert!((n2.length() - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn skinned_normals_match_the_blended_matrix_inverse_transpose() {
+        let palette = [
+            Mat4::from_scale_rotation_translation(
+                Vec3::new(2.0, 0.5, 1.0),
+                glam::Quat::from_rotation_x(0.7),
+                Vec3::X,
+            ),
+            Mat4::from_scale_rotation_translation(
+                Vec3::new(-1.0, 1.0, 3.0),
+                glam::Quat::from_rotation_z(-1.1),
+                Vec3::Y,
+            ),
+        ];
+        let inf = Influences::new(
+            4,
+            vec![0, 1, 0, 0, 1, 0, 0, 0],
+            vec![0.3, 0.7, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+            2,
+        )
+        .unwrap();
+        let normals = [Vec3::new(0.3, -0.4, 0.866).normalize(), Vec3::Y];
+        let (mut p, mut n) = ([Vec3::ZERO; 2], [Vec3::ZERO; 2]);
+        skin_vertices(
+            &palette,
+            &inf,
+            &[Vec3::ONE, Vec3::ZERO],
+            Some(&normals),
+            &mut p,
+            Some(&mut n),
+        )
+        .unwrap();
+        let blended = [palette[0] * 0.3 + palette[1] * 0.7, palette[1]];
+        for v in 0..2 {
+            let m3 = Mat3::from_mat4(blended[v]);
+            let expected = (m3.inverse().transpose() * normals[v]).normalize();
+            assert!(
+                n[v].abs_diff_eq(expected, 1e-5),
+                "{v}: {} vs {expected}",
+                n[v]
+            );
+        }
+        assert!(p[0].abs_diff_eq(blended[0].transform_point3(Vec3::ONE), 1e-5));
     }
 
     #[test]

@@ -1,0 +1,328 @@
+//! `marionette bench`: the runtime's stages timed on the user's own asset.
+//!
+//! Stage definitions (per character, one thread):
+//! - `sample_forward`: one clip sampled with its time advanced 1/60 s per call, looping;
+//! - `sample_random`: sampled at a time from a fixed pseudo-random sequence per call;
+//! - `blend2`: two local poses blended (weight 0.3);
+//! - `local_to_model`, `skinning_matrices` (first skin), `skin_vertices` (positions and
+//!   normals of the first skinned mesh instance, every primitive);
+//! - crowd: each character with its own cursors, phase and blend weight runs sample ×2,
+//!   blend, local-to-model and palette; milliseconds per frame for the whole crowd.
+//!
+//! Each figure is the median over repeated batches, after a warm-up.
+
+use crate::load::load;
+use crate::sample::resolve_clip;
+use clap::Args;
+use glam::{Mat4, Vec3};
+use marionette_core::blend::lerp_poses;
+use marionette_core::crowd::Crowd;
+use marionette_core::local_to_model::local_to_model;
+use marionette_core::skin::skin_vertices;
+use marionette_core::{SamplingContext, SamplingJob};
+use serde::Serialize;
+use std::hint::black_box;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(Args)]
+pub struct BenchArgs {
+    pub file: PathBuf,
+    /// Clip to sample (name or index; default the first).
+    #[arg(long)]
+    pub clip: Option<String>,
+    /// Second clip of the blend and crowd (default: the next clip, or the same one).
+    #[arg(long = "blend-with")]
+    pub blend_with: Option<String>,
+    /// Crowd sizes to time (repeatable).
+    #[arg(long = "characters", default_values_t = [1000usize, 10000])]
+    pub characters: Vec<usize>,
+    /// Thread counts to time the crowd with (repeatable).
+    #[arg(long = "threads", default_values_t = [1usize, 2])]
+    pub threads: Vec<usize>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Serialize)]
+struct Stages {
+    sample_forward: f64,
+    sample_random: f64,
+    blend2: f64,
+    local_to_model: f64,
+    skinning_matrices: f64,
+    skin_vertices: f64,
+}
+
+#[derive(Serialize)]
+struct CrowdRow {
+    characters: usize,
+    threads: usize,
+    ms_per_frame: f64,
+}
+
+#[derive(Serialize)]
+struct Report {
+    file: String,
+    clip: String,
+    blend_with: String,
+    joints: usize,
+    skin_joints: usize,
+    vertices: usize,
+    ns_per_character: Stages,
+    crowd: Vec<CrowdRow>,
+}
+
+/// Median nanoseconds per call of `f`: warm-up, then 21 batches of about 2 ms each.
+fn median_ns(mut f: impl FnMut()) -> f64 {
+    let warm = Instant::now();
+    let mut calls = 0u64;
+    while warm.elapsed() < Duration::from_millis(100) {
+        f();
+        calls += 1;
+    }
+    let per_batch = ((calls as f64 / 50.0).ceil() as u64).max(1);
+    let mut samples: Vec<f64> = (0..21)
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..per_batch {
+                f();
+            }
+            start.elapsed().as_nanos() as f64 / per_batch as f64
+        })
+        .collect();
+    samples.sort_by(f64::total_cmp);
+    samples[samples.len() / 2]
+}
+
+pub fn run(args: &BenchArgs) -> Result<(), String> {
+    let asset = load(&args.file)?;
+    let model = &asset.model;
+    if model.clips.is_empty() {
+        return Err("the file has no animations".into());
+    }
+    let clip_a = match &args.clip {
+        Some(name) => resolve_clip(&asset, name)?,
+        None => 0,
+    };
+    let clip_b = match &args.blend_with {
+        Some(name) => resolve_clip(&asset, name)?,
+        None => (clip_a + 1) % model.clips.len(),
+    };
+    if let Some(&t) = args.threads.iter().find(|&&t| t == 0) {
+        return Err(format!("--threads {t}: need at least one thread"));
+    }
+    let a = &model.clips[clip_a];
+    let b = &model.clips[clip_b];
+    let joints = model.skeleton.joint_count();
+    let mut buffers = model.pose_buffers();
+
+    let mut ctx = SamplingContext::new(a);
+    let mut t = 0.0f32;
+    let sample_forward = median_ns(|| {
+        t += 1.0 / 60.0;
+        if t > a.duration {
+            t -= a.duration;
+        }
+        SamplingJob {
+            clip: a,
+            context: &mut ctx,
+            time: t,
+            local: &mut buffers.local,
+            weights: &mut buffers.weights,
+            weight_offsets: model.weight_offsets(),
+        }
+        .run()
+        .expect("validated sizes");
+    });
+    let mut seed = 0x9E37_79B9u32;
+    let sample_random = median_ns(|| {
+        seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        let time = (seed >> 8) as f32 / (1u32 << 24) as f32 * a.duration;
+        SamplingJob {
+            clip: a,
+            context: &mut ctx,
+            time,
+            local: &mut buffers.local,
+            weights: &mut buffers.weights,
+            weight_offsets: model.weight_offsets(),
+        }
+        .run()
+        .expect("validated sizes");
+    });
+    let pose_a = buffers.local.clone();
+    let mut pose_b = model.rest_local().to_vec();
+    let mut ctx_b = SamplingContext::new(b);
+    SamplingJob {
+        clip: b,
+        context: &mut ctx_b,
+        time: b.duration * 0.5,
+        local: &mut pose_b,
+        weights: &mut buffers.weights,
+        weight_offsets: model.weight_offsets(),
+    }
+    .run()
+    .map_err(|e| e.to_string())?;
+    let mut blended = pose_a.clone();
+    let blend2 = median_ns(|| {
+        lerp_poses(black_box(&pose_a), &pose_b, 0.3, &mut blended).expect("sizes");
+    });
+    let mut model_mats = vec![Mat4::IDENTITY; joints];
+    let l2m = median_ns(|| {
+        local_to_model(
+            model.skeleton.parents(),
+            black_box(&blended),
+            Mat4::IDENTITY,
+            &mut model_mats,
+        );
+    });
+    let (mut skinning_matrices, mut skin_ns, mut skin_joints, mut vertices) = (0.0, 0.0, 0, 0);
+    if let Some(skin) = model.skins.first() {
+        skin_joints = skin.joints.len();
+        let mut palette = vec![Mat4::IDENTITY; skin_joints];
+        skinning_matrices = median_ns(|| {
+            skin.skinning_matrices(black_box(&model_mats), &mut palette)
+                .expect("sizes");
+        });
+        if let Some(inst) = model.instances.iter().find(|i| i.skin == Some(0)) {
+            let prims: Vec<_> = model.meshes[inst.mesh]
+                .primitives
+                .iter()
+                .filter(|p| p.influences.is_some())
+                .collect();
+            vertices = prims.iter().map(|p| p.positions.len()).sum();
+            let normals: Vec<Vec<Vec3>> = prims
+                .iter()
+                .map(|p| {
+                    p.normals
+                        .clone()
+                        .unwrap_or_else(|| vec![Vec3::Y; p.positions.len()])
+                })
+                .collect();
+            let mut outs: Vec<(Vec<Vec3>, Vec<Vec3>)> = prims
+                .iter()
+                .map(|p| {
+                    (
+                        vec![Vec3::ZERO; p.positions.len()],
+                        vec![Vec3::ZERO; p.positions.len()],
+                    )
+                })
+                .collect();
+            skin_ns = median_ns(|| {
+                for ((p, n), (op, on)) in prims.iter().zip(&normals).zip(outs.iter_mut()) {
+                    let inf = p.influences.as_ref().expect("filtered");
+                    skin_vertices(&palette, inf, &p.positions, Some(n), op, Some(on))
+                        .expect("sizes");
+                }
+                black_box(&outs);
+            });
+        }
+    }
+    let mut crowd_rows = Vec::new();
+    if !model.skins.is_empty() {
+        for &threads in &args.threads {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| e.to_string())?;
+            for &characters in &args.characters {
+                let mut crowd = Crowd::new(model, clip_a, clip_b, 0, characters, threads * 8)
+                    .map_err(|e| e.to_string())?;
+                let ms = pool.install(|| {
+                    for _ in 0..3 {
+                        crowd.update(model, 1.0 / 60.0);
+                    }
+                    let frames = (2_000_000 / characters.max(1)).clamp(5, 200);
+                    let mut times: Vec<f64> = (0..frames)
+                        .map(|_| {
+                            let start = Instant::now();
+                            crowd.update(model, 1.0 / 60.0);
+                            start.elapsed().as_secs_f64() * 1e3
+                        })
+                        .collect();
+                    times.sort_by(f64::total_cmp);
+                    times[times.len() / 2]
+                });
+                crowd_rows.push(CrowdRow {
+                    characters,
+                    threads,
+                    ms_per_frame: ms,
+                });
+            }
+        }
+    }
+    let report = Report {
+        file: args.file.display().to_string(),
+        clip: a.name.clone(),
+        blend_with: b.name.clone(),
+        joints,
+        skin_joints,
+        vertices,
+        ns_per_character: Stages {
+            sample_forward,
+            sample_random,
+            blend2,
+            local_to_model: l2m,
+            skinning_matrices,
+            skin_vertices: skin_ns,
+        },
+        crowd: crowd_rows,
+    };
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    }
+    let s = &report.ns_per_character;
+    println!(
+        "{} — clip '{}' blended with '{}': {} joints, {} skin joints, {} skinned vertices",
+        report.file, report.clip, report.blend_with, joints, skin_joints, vertices
+    );
+    let per = |ns: f64, n: usize| {
+        if n > 0 {
+            format!("{:8.2} ns each", ns / n as f64)
+        } else {
+            String::new()
+        }
+    };
+    println!(
+        "  sample, forward 60 Hz  {:>10.0} ns  {}",
+        s.sample_forward,
+        per(s.sample_forward, joints)
+    );
+    println!(
+        "  sample, random seek    {:>10.0} ns  {}",
+        s.sample_random,
+        per(s.sample_random, joints)
+    );
+    println!(
+        "  blend 2 poses          {:>10.0} ns  {}",
+        s.blend2,
+        per(s.blend2, joints)
+    );
+    println!(
+        "  local-to-model         {:>10.0} ns  {}",
+        s.local_to_model,
+        per(s.local_to_model, joints)
+    );
+    println!(
+        "  skinning matrices      {:>10.0} ns  {}",
+        s.skinning_matrices,
+        per(s.skinning_matrices, skin_joints)
+    );
+    println!(
+        "  skin vertices (p + n)  {:>10.0} ns  {}",
+        s.skin_vertices,
+        per(s.skin_vertices, vertices)
+    );
+    for r in &report.crowd {
+        println!(
+            "  crowd of {:>6}, {} thread(s): {:8.3} ms/frame",
+            r.characters, r.threads, r.ms_per_frame
+        );
+    }
+    Ok(())
+}
