@@ -1,13 +1,16 @@
 //! `marionette`: inspect and sample animation assets from the command line.
 
-mod bench;
+mod bake_cache;
 mod compress;
 mod events;
 mod info;
 mod load;
 mod playback_args;
+mod pointcache_cmd;
 mod render;
 mod sample;
+mod sprite_cmd;
+mod stats;
 mod timeline;
 
 use clap::{Parser, Subcommand};
@@ -35,24 +38,27 @@ enum Command {
         json: bool,
     },
     /// Evaluate the animated state (node transforms, skinned and morphed vertices) at times.
-    Sample(sample::SampleArgs),
+    Sample(sprite_cmd::SampleAll),
     /// List the events a clip fires over a span of global time.
     Events(events::EventsArgs),
+    /// Bake a skinned or morphed clip into a PC2 point cache and measure its playback error.
+    BakeCache(bake_cache::BakeCacheArgs),
+    /// Bytes per second of a clip as per-vertex data, morph weights and skeletal keys, with errors.
+    Stats(stats::StatsArgs),
     /// Compress clips under ACL's error metric and report size, ratio and error.
     Compress(compress::CompressArgs),
     /// Render a clip on the GPU to an animated GIF, PNG frames or a contact sheet.
     Render(render::RenderArgs),
-    /// Time the runtime's stages (sampling, blending, local-to-model, skinning, crowds) on a file.
-    Bench(bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Info { file, json } => info::run(&file, json),
-        Command::Sample(args) => sample::run(&args),
+        Command::Info { file, json } => sprite_cmd::run_info(&file, json),
+        Command::Sample(args) => sprite_cmd::run_sample(&args),
+        Command::BakeCache(args) => bake_cache::run(&args),
+        Command::Stats(args) => stats::run(&args),
         Command::Render(args) => render::run(&args),
-        Command::Bench(args) => bench::run(&args),
         Command::Compress(args) => compress::run(&args),
         Command::Events(args) => events::run(&args),
     };
