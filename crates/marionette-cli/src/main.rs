@@ -1,6 +1,7 @@
 //! `marionette`: inspect and sample animation assets from the command line.
 
 mod bake_cache;
+mod bench;
 mod compress;
 mod events;
 mod info;
@@ -49,6 +50,8 @@ enum Command {
     Compress(compress::CompressArgs),
     /// Render a clip on the GPU to an animated GIF, PNG frames or a contact sheet.
     Render(render::RenderArgs),
+    /// Time the runtime's stages (sampling, blending, local-to-model, skinning, crowds) on a file.
+    Bench(bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -59,6 +62,7 @@ fn main() -> ExitCode {
         Command::BakeCache(args) => bake_cache::run(&args),
         Command::Stats(args) => stats::run(&args),
         Command::Render(args) => render::run(&args),
+        Command::Bench(args) => bench::run(&args),
         Command::Compress(args) => compress::run(&args),
         Command::Events(args) => events::run(&args),
     };
