@@ -3,7 +3,8 @@
 use crate::load::load;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use marionette_core::compress::{
-    compress, CompressionSettings, UNITS_PER_CM_CENTIMETRES, UNITS_PER_CM_METRES,
+    compress, CompressedAsset, CompressionSettings, ContainerInfo, UNITS_PER_CM_CENTIMETRES,
+    UNITS_PER_CM_METRES,
 };
 use rayon::prelude::*;
 use std::io::IsTerminal;
@@ -12,7 +13,8 @@ use std::time::Instant;
 
 #[derive(clap::Args)]
 pub struct CompressArgs {
-    /// Files (.gltf, .glb, .bvh) or folders (their supported files, not recursive).
+    /// Files (.gltf, .glb, .bvh) or folders (their .gltf, .glb and .bvh files,
+    /// subfolders included).
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// Only the clip with this name (or index).
@@ -28,8 +30,9 @@ pub struct CompressArgs {
     /// (centimetres); CMU takes need 0.177165 (their unit is inch / 0.45).
     #[arg(long)]
     pub units_per_cm: Option<f32>,
-    /// Write compressed buffers: a file for a single clip, else a folder receiving
-    /// `<file stem>.<clip index>.mrnc`.
+    /// Write `.mcc` compressed clips (skeleton + clip, readable by info/sample/render): a
+    /// file for a single clip, else a folder receiving `<file stem>.<clip index>.mcc`,
+    /// mirroring the subfolders of a folder argument.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// One JSON object per clip (one per line) instead of the table.
@@ -51,38 +54,60 @@ struct Row {
     p99_error_cm: f32,
     share_under: f32,
     seconds: f64,
+    /// The `.mcc` container (only with `--out`).
     bytes: Vec<u8>,
-    stem: String,
+    /// Output path for folder output, without `.<clip index>.mcc`.
+    out_stem: PathBuf,
 }
 
-fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+fn is_source(f: &Path) -> bool {
+    matches!(
+        f.extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref(),
+        Some("gltf" | "glb" | "bvh")
+    )
+}
+
+/// The files to compress, each with its output stem (folder arguments: the path below the
+/// folder; files: the file stem). Folders are walked depth-first in name order, without
+/// following symbolic links to folders.
+fn expand(paths: &[PathBuf]) -> Result<Vec<(PathBuf, PathBuf)>, String> {
+    let stem_of = |p: &Path| PathBuf::from(p.file_stem().unwrap_or_default());
     let mut files = Vec::new();
     for p in paths {
-        if p.is_dir() {
-            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| format!("{}: {e}", p.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| {
-                    f.is_file()
-                        && matches!(
-                            f.extension()
-                                .and_then(|e| e.to_str())
-                                .map(str::to_ascii_lowercase)
-                                .as_deref(),
-                            Some("gltf" | "glb" | "bvh")
-                        )
-                })
-                .collect();
-            found.sort();
-            files.extend(found);
-        } else {
-            files.push(p.clone());
+        if !p.is_dir() {
+            files.push((p.clone(), stem_of(p)));
+            continue;
+        }
+        let mut found = Vec::new();
+        let mut stack = vec![p.clone()];
+        while let Some(dir) = stack.pop() {
+            for e in std::fs::read_dir(&dir).map_err(|e| format!("{}: {e}", dir.display()))? {
+                let e = e.map_err(|e| format!("{}: {e}", dir.display()))?;
+                let path = e.path();
+                let kind = e
+                    .file_type()
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
+                if kind.is_dir() {
+                    stack.push(path);
+                } else if path.is_file() && is_source(&path) {
+                    found.push(path);
+                }
+            }
+        }
+        found.sort();
+        for f in found {
+            let rel = f.strip_prefix(p).unwrap_or(&f);
+            let out = rel.with_file_name(rel.file_stem().unwrap_or_default());
+            files.push((f, out));
         }
     }
     Ok(files)
 }
 
-fn compress_file(path: &Path, args: &CompressArgs) -> Result<Vec<Row>, String> {
+fn compress_file(path: &Path, out_stem: &Path, args: &CompressArgs) -> Result<Vec<Row>, String> {
     let asset = load(path)?;
     let is_bvh = asset.format == "BVH";
     let settings = CompressionSettings {
@@ -103,10 +128,6 @@ fn compress_file(path: &Path, args: &CompressArgs) -> Result<Vec<Row>, String> {
             .ok_or_else(|| format!("{}: no clip '{name}'", path.display()))?],
         None => (0..model.clips.len()).collect(),
     };
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
     indices
         .into_iter()
         .map(|c| {
@@ -115,6 +136,29 @@ fn compress_file(path: &Path, args: &CompressArgs) -> Result<Vec<Row>, String> {
             let (compressed, report) = compress(clip, &model.skeleton, &settings)
                 .map_err(|e| format!("{} clip {c}: {e}", path.display()))?;
             let seconds = start.elapsed().as_secs_f64();
+            let bytes = if args.out.is_some() {
+                let info = ContainerInfo {
+                    source_format: asset.format.to_string(),
+                    shell_distance_cm: settings.shell_distance_cm,
+                    error_threshold_cm: settings.error_threshold_cm,
+                    units_per_cm: settings.units_per_cm,
+                    max_error_cm: report.error.max_cm,
+                    p99_error_cm: report.error.p99_cm,
+                    raw_bytes: report.raw_bytes as u64,
+                };
+                CompressedAsset::new(
+                    model.skeleton.clone(),
+                    model.morph_slots.clone(),
+                    model.rest_weights().to_vec(),
+                    clip.name.clone(),
+                    info,
+                    compressed,
+                )
+                .map_err(|e| format!("{} clip {c}: {e}", path.display()))?
+                .to_bytes()
+            } else {
+                Vec::new()
+            };
             Ok(Row {
                 file: path.display().to_string(),
                 clip: asset
@@ -133,8 +177,8 @@ fn compress_file(path: &Path, args: &CompressArgs) -> Result<Vec<Row>, String> {
                 p99_error_cm: report.error.p99_cm,
                 share_under: report.error.share_under_threshold,
                 seconds,
-                bytes: compressed.as_bytes().to_vec(),
-                stem: stem.clone(),
+                bytes,
+                out_stem: out_stem.to_path_buf(),
             })
         })
         .collect()
@@ -157,8 +201,8 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
     }
     let results: Vec<Result<Vec<Row>, String>> = files
         .par_iter()
-        .map(|f| {
-            let r = compress_file(f, args);
+        .map(|(f, out_stem)| {
+            let r = compress_file(f, out_stem, args);
             bar.inc(1);
             r
         })
@@ -238,9 +282,25 @@ fn write_outputs(out: &Path, rows: &[Row]) -> Result<(), String> {
     if rows.len() == 1 && !out.is_dir() {
         return std::fs::write(out, &rows[0].bytes).map_err(|e| format!("{}: {e}", out.display()));
     }
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let mut seen = std::collections::HashMap::new();
+    let mut paths = Vec::with_capacity(rows.len());
     for r in rows {
-        let path = out.join(format!("{}.{}.mrnc", r.stem, r.clip_index));
+        let mut name = r.out_stem.clone().into_os_string();
+        name.push(format!(".{}.mcc", r.clip_index));
+        let path = out.join(name);
+        if let Some(other) = seen.insert(path.clone(), &r.file) {
+            return Err(format!(
+                "{}: both {other} and {} would be written there",
+                path.display(),
+                r.file
+            ));
+        }
+        paths.push(path);
+    }
+    for (r, path) in rows.iter().zip(paths) {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        }
         std::fs::write(&path, &r.bytes).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(())

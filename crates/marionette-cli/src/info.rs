@@ -15,6 +15,56 @@ struct Info {
     meshes: Vec<MeshInfo>,
     clips: Vec<ClipInfo>,
     warnings: Vec<String>,
+    /// `.mcc` files: how the clip was compressed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    compressed: Option<CompressedInfo>,
+}
+
+#[derive(Serialize)]
+struct CompressedInfo {
+    source_format: String,
+    file_bytes: usize,
+    compressed_bytes: usize,
+    raw_bytes: u64,
+    ratio: f64,
+    samples: u32,
+    sample_rate_hz: f32,
+    tracks: usize,
+    weight_tracks: usize,
+    shell_cm: f32,
+    error_bound_cm: f32,
+    units_per_cm: f32,
+    max_error_cm: f32,
+    p99_error_cm: f32,
+}
+
+fn compressed_info(path: &Path) -> Result<Option<CompressedInfo>, String> {
+    let is_mcc = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcc"));
+    if !is_mcc {
+        return Ok(None);
+    }
+    let mcc = crate::load::read_mcc(path)?;
+    let c = &mcc.clip;
+    let i = &mcc.info;
+    Ok(Some(CompressedInfo {
+        source_format: i.source_format.clone(),
+        file_bytes: mcc.file_bytes(),
+        compressed_bytes: c.size_bytes(),
+        raw_bytes: i.raw_bytes,
+        ratio: i.raw_bytes as f64 / c.size_bytes().max(1) as f64,
+        samples: c.sample_count(),
+        sample_rate_hz: c.sample_rate_hz(),
+        tracks: c.tracks().len(),
+        weight_tracks: c.weight_tracks().len(),
+        shell_cm: i.shell_distance_cm,
+        error_bound_cm: i.error_threshold_cm,
+        units_per_cm: i.units_per_cm,
+        max_error_cm: i.max_error_cm,
+        p99_error_cm: i.p99_error_cm,
+    }))
 }
 
 #[derive(Serialize)]
@@ -118,12 +168,14 @@ fn collect(asset: &Asset) -> Info {
             })
             .collect(),
         warnings: asset.warnings.clone(),
+        compressed: None,
     }
 }
 
 pub fn run(path: &Path, json: bool) -> Result<(), String> {
     let asset = load(path)?;
-    let info = collect(&asset);
+    let mut info = collect(&asset);
+    info.compressed = compressed_info(path)?;
     if json {
         println!(
             "{}",
@@ -167,6 +219,17 @@ pub fn run(path: &Path, json: bool) -> Result<(), String> {
             c.duration,
             c.channels,
             c.interpolations.join("/")
+        );
+    }
+    if let Some(c) = &info.compressed {
+        println!(
+            "  compressed from {}: {} B buffer ({} B file), raw {} B, ratio {:.2} : 1, {} samples at {} Hz, {} tracks",
+            c.source_format, c.compressed_bytes, c.file_bytes, c.raw_bytes, c.ratio, c.samples,
+            c.sample_rate_hz, c.tracks + c.weight_tracks
+        );
+        println!(
+            "  error bound {} cm (shell {} cm, {} units/cm): measured max {:.5} cm, p99 {:.5} cm",
+            c.error_bound_cm, c.shell_cm, c.units_per_cm, c.max_error_cm, c.p99_error_cm
         );
     }
     for w in &info.warnings {

@@ -41,8 +41,9 @@ pub fn load(path: &Path) -> Result<Asset, String> {
     match ext.as_str() {
         "gltf" | "glb" => load_gltf(path).map_err(|e| format!("{shown}: {e}")),
         "bvh" => load_bvh(path).map_err(|e| format!("{shown}: {e}")),
+        "mcc" => load_mcc(path),
         other => Err(format!(
-            "{shown}: unsupported file type '{other}' (supported: .gltf, .glb, .bvh)"
+            "{shown}: unsupported file type '{other}' (supported: .gltf, .glb, .bvh, .mcc)"
         )),
     }
 }
@@ -75,6 +76,47 @@ fn load_bvh(path: &Path) -> Result<Asset, marionette_bvh::BvhError> {
         clip_channels: vec![bvh.channel_count; clips],
         scene_count: 1,
         node_count: bvh.joints.len(),
+        mesh_names: Vec::new(),
+        warnings: Vec::new(),
+        model,
+    })
+}
+
+/// Reads and validates a `.mcc` compressed-clip container. Errors are one line.
+pub fn read_mcc(path: &Path) -> Result<marionette_core::compress::CompressedAsset, String> {
+    let shown = path.display();
+    let bytes = std::fs::read(path).map_err(|e| format!("{shown}: {e}"))?;
+    marionette_core::compress::CompressedAsset::from_bytes(&bytes)
+        .map_err(|e| format!("{shown}: {e}"))
+}
+
+/// `.mcc`: nodes are the joints in skeleton order; one clip, decoded by the compressed
+/// sampler to one LINEAR key per grid sample (see docs/COMPRESSION.md); no meshes.
+fn load_mcc(path: &Path) -> Result<Asset, String> {
+    let mcc = read_mcc(path)?;
+    let model = mcc
+        .to_model()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let nodes = model
+        .skeleton
+        .names()
+        .iter()
+        .enumerate()
+        .map(|(i, name)| NodeInfo {
+            index: i,
+            name: Some(name.clone()),
+            joint: i as JointIndex,
+        })
+        .collect();
+    let channels = mcc.clip.tracks().len() + mcc.clip.weight_tracks().len();
+    Ok(Asset {
+        format: "marionette compressed clip",
+        nodes,
+        instance_nodes: Vec::new(),
+        clip_names: vec![(!mcc.clip_name.is_empty()).then(|| mcc.clip_name.clone())],
+        clip_channels: vec![channels],
+        scene_count: 1,
+        node_count: model.skeleton.joint_count(),
         mesh_names: Vec::new(),
         warnings: Vec::new(),
         model,

@@ -72,9 +72,10 @@ fn compress_a_folder_in_parallel_with_one_table_and_out_files() {
     assert!(out.starts_with("file"), "{out}");
     assert!(out.contains("total: 4 clips"), "{out}");
     for stem in ["01_01", "131_01", "131_03", "pirouette"] {
-        let bytes = std::fs::read(dir.join(format!("{stem}.0.mrnc"))).unwrap();
-        let clip = marionette_core::compress::CompressedClip::from_bytes(bytes).unwrap();
-        assert_eq!(clip.name(), stem);
+        let bytes = std::fs::read(dir.join(format!("{stem}.0.mcc"))).unwrap();
+        let mcc = marionette_core::compress::CompressedAsset::from_bytes(&bytes).unwrap();
+        assert_eq!(mcc.clip.name(), stem);
+        assert_eq!(mcc.clip_name, stem);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

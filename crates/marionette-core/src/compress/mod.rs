@@ -57,11 +57,16 @@
 //! the rest pose first ([`crate::Model::rest_local`]), as for [`crate::SamplingJob`].
 
 mod buffer;
+mod container;
 mod encode;
 #[cfg(test)]
 mod tests;
 
 pub use buffer::FormatError;
+pub use container::{
+    CompressedAsset, ContainerError, ContainerInfo, CONTAINER_EXTENSION, CONTAINER_MAGIC,
+    CONTAINER_VERSION,
+};
 pub use encode::{
     compress, measure_error, CompressionReport, ErrorEvaluator, ErrorStats, MAX_SAMPLES,
 };
