@@ -156,25 +156,67 @@ fn hermite_basis(s: f32) -> [f32; 4] {
     ]
 }
 
-/// Spherical interpolation along the shortest arc; nlerp when the keys are < ~1.8° apart.
+/// Spherical interpolation along the shortest arc.
+///
+/// For keys up to 90° apart (`cos θ ≥ 0.7071` on the 4D arc, almost every pair in sampled
+/// animation) the weights `sin((1−t)θ)/sin θ` and `sin(tθ)/sin θ` come without trigonometry
+/// from Eberly's polynomial form of slerp ("A Fast and Accurate Algorithm for Computing
+/// SLERP", 2011; degree 8 in `cos θ − 1`), whose own error there is 1.4e-8 — below f32
+/// rounding. Farther keys use `acos`/`sin`. `tests` check both against f64 slerp.
 #[inline]
 #[must_use]
 pub fn slerp_shortest(a: Quat, b: Quat, alpha: f32) -> Quat {
-    let mut d = a.dot(b);
-    let b = if d < 0.0 {
-        d = -d;
-        -b
+    let d = a.dot(b);
+    let (b, x) = if d < 0.0 { (-b, -d) } else { (b, d) };
+    let x = x.min(1.0);
+    let (wa, wb) = if x >= std::f32::consts::FRAC_1_SQRT_2 {
+        (eberly_weight(1.0 - alpha, x), eberly_weight(alpha, x))
     } else {
-        b
+        let theta = x.acos();
+        let inv_sin = 1.0 / theta.sin();
+        (
+            ((1.0 - alpha) * theta).sin() * inv_sin,
+            (alpha * theta).sin() * inv_sin,
+        )
     };
-    if d > 0.9995 {
-        return (a + (b - a) * alpha).normalize();
+    let q = a * wa + b * wb;
+    // One Newton step of 1/|q| removes the residual drift of f32 rounding.
+    let len2 = q.length_squared();
+    q * (1.5 - 0.5 * len2)
+}
+
+/// `sin(t·θ) / sin θ` for `cos θ = x ∈ [0, 1]`, `t ∈ [0, 1]` (Eberly 2011, n = 8).
+#[inline(always)]
+fn eberly_weight(t: f32, x: f32) -> f32 {
+    const MU: f32 = 1.852_981_1;
+    // u_i = 1 / (i (2i + 1)), v_i = i / (2i + 1) for i = 1..7; the last term is scaled by MU.
+    const U: [f32; 8] = [
+        1.0 / 3.0,
+        1.0 / 10.0,
+        1.0 / 21.0,
+        1.0 / 36.0,
+        1.0 / 55.0,
+        1.0 / 78.0,
+        1.0 / 105.0,
+        MU / 136.0,
+    ];
+    const V: [f32; 8] = [
+        1.0 / 3.0,
+        2.0 / 5.0,
+        3.0 / 7.0,
+        4.0 / 9.0,
+        5.0 / 11.0,
+        6.0 / 13.0,
+        7.0 / 15.0,
+        MU * 8.0 / 17.0,
+    ];
+    let xm1 = x - 1.0;
+    let t2 = t * t;
+    let mut acc = 1.0f32;
+    for i in (0..8).rev() {
+        acc = 1.0 + (U[i] * t2 - V[i]) * xm1 * acc;
     }
-    let theta = d.clamp(-1.0, 1.0).acos();
-    let sin_theta = theta.sin();
-    let wa = ((1.0 - alpha) * theta).sin() / sin_theta;
-    let wb = (alpha * theta).sin() / sin_theta;
-    (a * wa + b * wb).normalize()
+    t * acc
 }
 
 /// Normalized lerp along the shortest arc (what ozz uses; cheaper, slightly off slerp's path).
@@ -415,6 +457,52 @@ mod tests {
                 locate_key(&times, t, &mut cold)
             );
         }
+    }
+
+    /// Exact slerp in f64.
+    fn slerp_f64(a: Quat, b: Quat, t: f64) -> [f64; 4] {
+        let (a, mut b) = (a.to_array().map(f64::from), b.to_array().map(f64::from));
+        let mut d: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+        if d < 0.0 {
+            b.iter_mut().for_each(|x| *x = -*x);
+            d = -d;
+        }
+        let theta = d.min(1.0).acos();
+        if theta < 1e-12 {
+            return a;
+        }
+        let (wa, wb) = (
+            ((1.0 - t) * theta).sin() / theta.sin(),
+            (t * theta).sin() / theta.sin(),
+        );
+        [0, 1, 2, 3].map(|i| wa * a[i] + wb * b[i])
+    }
+
+    #[test]
+    fn polynomial_slerp_matches_f64_slerp() {
+        let mut worst = 0.0f64;
+        for i in 0..400 {
+            // Key pairs from nearly equal to opposite (θ up to 180°), several axes.
+            let angle = i as f32 / 399.0 * std::f32::consts::PI * 1.999;
+            let axis = Vec3::new(1.0, (i % 7) as f32 - 3.0, 0.5).normalize();
+            let a =
+                Quat::from_axis_angle(Vec3::new(0.3, 1.0, -0.2).normalize(), 0.4 + i as f32 * 0.01);
+            let b = a * Quat::from_axis_angle(axis, angle);
+            for k in 0..=16 {
+                let t = k as f32 / 16.0;
+                let ours = slerp_shortest(a, b, t).to_array();
+                let exact = slerp_f64(a, b, t as f64);
+                let dot: f64 = ours.iter().zip(&exact).map(|(x, y)| *x as f64 * y).sum();
+                let err = ours
+                    .iter()
+                    .zip(&exact)
+                    .map(|(x, y)| (*x as f64 - dot.signum() * y).abs())
+                    .fold(0.0, f64::max);
+                worst = worst.max(err);
+            }
+        }
+        eprintln!("polynomial slerp: worst component error vs f64 {worst:.2e}");
+        assert!(worst < 1e-6, "worst component error {worst:e}");
     }
 
     #[test]
