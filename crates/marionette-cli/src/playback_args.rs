@@ -156,6 +156,38 @@ impl Plan {
         self.layers[0].0
     }
 
+    /// Whether the clips loop (`--loop repeat` or `pingpong`).
+    pub fn loops(&self) -> bool {
+        self.playback.mode != LoopMode::Once
+    }
+
+    /// Global seconds of one cycle: the base clip's duration (with `--sync phase`, the
+    /// group's cycle) over |rate| (a rate of 0 counts as 1), doubled for `pingpong`.
+    pub fn cycle_secs(&self, asset: &Asset) -> Result<f64, String> {
+        let clips = &asset.model.clips;
+        let d = if self.sync {
+            let weights: Vec<f32> = self.layers.iter().map(|l| l.1).collect();
+            let durations: Vec<f64> = self
+                .layers
+                .iter()
+                .map(|&(c, _)| f64::from(clips[c].duration))
+                .collect();
+            marionette_core::cycle_secs(&weights, &durations).map_err(|e| e.to_string())?
+        } else {
+            f64::from(clips[self.base_clip()].duration)
+        };
+        let rate = match self.playback.rate.abs() {
+            r if r > 0.0 => r,
+            _ => 1.0,
+        };
+        let legs = if self.playback.mode == LoopMode::PingPong {
+            2.0
+        } else {
+            1.0
+        };
+        Ok(d / rate * legs)
+    }
+
     /// Evaluates the pose at global time `time` into `buffers` (model matrices included).
     pub fn evaluate(
         &self,

@@ -1,22 +1,39 @@
 //! `marionette render`: a clip to an animated GIF, a PNG per frame, or a contact sheet,
 //! skinned and morphed on the GPU (headless; lavapipe works where there is no GPU).
 //!
-//! Note: playback options (rate, loop mode, blending) do not exist in `sample` yet; when
-//! they land, `render` should reuse them. Until then the clip plays once at rate 1 and
-//! wraps when `--seconds` exceeds its duration.
+//! Poses come from the code `marionette sample` uses: `--clip` with the playback options
+//! (`--rate`, `--start`, `--loop`, `--blend`, `--sync phase`, `--additive`, `--mask`) is a
+//! [`Plan`], `--timeline FILE.toml` a [`Timeline`]; each frame is the pose at its global
+//! time `frame / fps` seconds. Unlike `sample`, `--loop` defaults to `repeat` (a rendered
+//! clip wraps past its end, as it always has). Models without meshes (BVH, `.mcc`) are
+//! drawn as their skeleton.
 
-use crate::load::load;
-use crate::sample::resolve_clip;
+use crate::load::{load, Asset};
+use crate::playback_args::{Plan, PlaybackArgs};
+use crate::timeline::{playback_flags_given, Timeline};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use marionette_render::{contact_sheet, render_clip, write_gif, write_png, FrameOptions, Gpu};
+use marionette_core::PoseBuffers;
+use marionette_render::{
+    contact_sheet, pose_bounds, render_poses, write_gif_looping, write_png, Aabb, FrameOptions,
+    Gpu, RenderError,
+};
+use std::fs::OpenOptions;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
+/// `render`'s default for `--loop` (`sample`'s is `once`).
+const LOOP_DEFAULT: &str = "repeat";
+
+/// Poses evaluated for the camera's bounds, spread over the rendered span.
+const BOUND_SAMPLES: usize = 64;
+
 #[derive(Args)]
+#[command(mut_arg("loop_mode", |a| a.default_value(LOOP_DEFAULT)))]
 pub struct RenderArgs {
     pub file: PathBuf,
-    /// Clip name or index; without it the rest pose is drawn.
+    /// Clip name or index (NAME:WEIGHT with --blend); without it, and without --timeline,
+    /// the rest pose is drawn.
     #[arg(long)]
     pub clip: Option<String>,
     /// OUT.gif (looping animation), OUT.png (first frame, or a sheet with --sheet) or
@@ -29,7 +46,8 @@ pub struct RenderArgs {
     /// Frame size in pixels, WIDTHxHEIGHT.
     #[arg(long, default_value = "640x480", value_parser = parse_pair)]
     pub size: (u32, u32),
-    /// Length in seconds (default: the clip's duration; the clip wraps past its end).
+    /// Length in seconds of global time (default: one cycle of the clip, its duration over
+    /// |rate|, twice that for pingpong; or the end of the timeline).
     #[arg(long)]
     pub seconds: Option<f32>,
     /// Draw bones and joints on top.
@@ -50,6 +68,100 @@ pub struct RenderArgs {
     /// Camera distance in metres (default: framed on the animated bounds).
     #[arg(long)]
     pub distance: Option<f32>,
+    #[command(flatten)]
+    pub playback: PlaybackArgs,
+    /// A declarative timeline (TOML, see docs/TIMELINE.md) instead of --clip and the
+    /// playback options.
+    #[arg(long, value_name = "FILE.toml")]
+    pub timeline: Option<PathBuf>,
+}
+
+/// Where the poses come from.
+enum Poses {
+    Rest,
+    Plan(Plan),
+    /// The timeline and a second set of pose buffers for its cross-fades.
+    Timeline(Timeline, PoseBuffers),
+}
+
+impl Poses {
+    fn new(args: &RenderArgs, asset: &Asset) -> Result<Poses, String> {
+        let given = playback_flags_given(args.clip.is_some(), &args.playback, LOOP_DEFAULT);
+        if let Some(path) = &args.timeline {
+            let shown = path.display().to_string();
+            if !given.is_empty() {
+                return Err(format!(
+                    "--timeline {shown} cannot be combined with {} (the timeline file sets the clips and their playback)",
+                    given.join(", ")
+                ));
+            }
+            let text = std::fs::read_to_string(path).map_err(|e| format!("{shown}: {e}"))?;
+            let timeline = Timeline::parse(&shown, &text, asset)?;
+            return Ok(Poses::Timeline(timeline, asset.model.pose_buffers()));
+        }
+        match &args.clip {
+            Some(spec) => Ok(Poses::Plan(Plan::new(asset, spec, &args.playback)?)),
+            None if given.is_empty() => Ok(Poses::Rest),
+            None => Err(format!(
+                "{} given without --clip (or --timeline)",
+                given.join(", ")
+            )),
+        }
+    }
+
+    /// Default length (global seconds) and whether the animation loops.
+    fn span(&self, asset: &Asset) -> Result<(f64, bool), String> {
+        match self {
+            Poses::Rest => Ok((0.0, true)),
+            Poses::Plan(p) => Ok((p.cycle_secs(asset)?, p.loops())),
+            Poses::Timeline(t, _) => Ok((t.end_secs(asset)?, t.loops())),
+        }
+    }
+
+    /// The pose at global time `t`, model matrices and palettes included.
+    fn evaluate(&mut self, asset: &Asset, t: f64, out: &mut PoseBuffers) -> Result<(), String> {
+        match self {
+            Poses::Rest => {
+                let model = &asset.model;
+                model
+                    .reset_to_rest(out)
+                    .and_then(|_| model.finish_pose(out))
+                    .map_err(|e| e.to_string())
+            }
+            Poses::Plan(p) => p.evaluate(asset, t, out),
+            Poses::Timeline(timeline, scratch) => timeline.evaluate(asset, t, out, scratch),
+        }
+    }
+}
+
+/// Fails at once (before any frame is rendered) when `out` cannot be written; a folder
+/// output is created. Leaves no file behind.
+fn check_writable(out: &Path, folder: bool) -> Result<(), String> {
+    let shown = out.display();
+    let fail = |e: std::io::Error| format!("--out {shown}: cannot write there ({e})");
+    let probe = |path: &Path| {
+        OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
+            .and_then(|_| std::fs::remove_file(path))
+    };
+    if folder {
+        std::fs::create_dir_all(out).map_err(fail)?;
+        probe(&out.join(format!(".marionette-render-{}", std::process::id()))).map_err(fail)
+    } else if out.is_dir() {
+        Err(format!(
+            "--out {shown} is a folder (end it with '/' for one PNG per frame)"
+        ))
+    } else if out.exists() {
+        OpenOptions::new()
+            .write(true)
+            .open(out)
+            .map(drop)
+            .map_err(fail)
+    } else {
+        probe(out).map_err(fail)
+    }
 }
 
 fn parse_pair(s: &str) -> Result<(u32, u32), String> {
@@ -64,6 +176,12 @@ fn parse_pair(s: &str) -> Result<(u32, u32), String> {
             .ok_or_else(|| format!("'{v}' in '{s}' is not a positive whole number"))
     };
     Ok((parse(a)?, parse(b)?))
+}
+
+fn target_ext(path: &Path) -> Option<String> {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
 }
 
 enum Target {
@@ -86,10 +204,7 @@ pub fn run(args: &RenderArgs) -> Result<(), String> {
     }
     let out = &args.out;
     let shown = out.display();
-    let ext = out
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
+    let ext = target_ext(out);
     let is_dir = out.as_os_str().to_string_lossy().ends_with('/') || out.is_dir();
     let target = match (is_dir, ext.as_deref(), args.sheet) {
         (true, _, None) => Target::Folder,
@@ -109,22 +224,22 @@ pub fn run(args: &RenderArgs) -> Result<(), String> {
     };
     let asset = load(&args.file)?;
     let model = &asset.model;
-    let clip = args
-        .clip
-        .as_deref()
-        .map(|name| resolve_clip(&asset, name))
-        .transpose()?;
-    let duration = clip.map_or(0.0, |c| model.clips[c].duration);
-    let seconds = args.seconds.unwrap_or(duration);
-    let times: Vec<f32> = match target {
+    let mut poses = Poses::new(args, &asset)?;
+    let (cycle, looping) = poses.span(&asset)?;
+    let seconds = args.seconds.map_or(cycle, f64::from);
+    if !(seconds.is_finite() && seconds <= 1e6) {
+        return Err(format!("{seconds} s of animation cannot be rendered"));
+    }
+    let fps = f64::from(args.fps);
+    let times: Vec<f64> = match target {
         Target::Png => vec![0.0],
         Target::Sheet(c, r) => {
             let n = (c * r) as usize;
-            (0..n).map(|i| seconds * i as f32 / n as f32).collect()
+            (0..n).map(|i| seconds * i as f64 / n as f64).collect()
         }
         _ => {
-            let n = ((seconds * args.fps).round() as usize).max(1);
-            (0..n).map(|i| i as f32 / args.fps).collect()
+            let n = ((seconds * fps).round() as usize).max(1);
+            (0..n).map(|i| i as f64 / fps).collect()
         }
     };
     if times.len() > 100_000 {
@@ -133,23 +248,34 @@ pub fn run(args: &RenderArgs) -> Result<(), String> {
             times.len()
         ));
     }
-    // The clip wraps past its end (loop); a clip of duration 0 holds its only pose.
-    let times: Vec<f32> = times
-        .into_iter()
-        .map(|t| if duration > 0.0 { t % duration } else { 0.0 })
-        .collect();
-    let materials = match marionette_gltf::load_materials(&args.file) {
-        Ok(m) => Some(m),
-        Err(e) => {
-            eprintln!("warning: materials not read ({e}); drawing in grey");
-            None
+    // The camera frames the animated bounds over the whole span (joints where there are
+    // no meshes).
+    let mut bounds = Aabb::EMPTY;
+    let mut pose = model.pose_buffers();
+    let samples = if seconds > 0.0 { BOUND_SAMPLES } else { 1 };
+    for s in 0..samples {
+        let t = seconds * s as f64 / (samples - 1).max(1) as f64;
+        poses.evaluate(&asset, t, &mut pose)?;
+        pose_bounds(model, &pose, &mut bounds);
+    }
+    let gltf = matches!(target_ext(&args.file).as_deref(), Some("gltf" | "glb"));
+    let materials = if gltf {
+        match marionette_gltf::load_materials(&args.file) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                eprintln!("warning: materials not read ({e}); drawing in grey");
+                None
+            }
         }
+    } else {
+        None
     };
     if let Some(m) = &materials {
         for w in &m.warnings {
             eprintln!("warning: {w}");
         }
     }
+    check_writable(out, matches!(target, Target::Folder))?;
     let gpu = Gpu::new().map_err(|e| e.to_string())?;
     let bar = if std::io::stderr().is_terminal() {
         ProgressBar::new(times.len() as u64)
@@ -168,17 +294,25 @@ pub fn run(args: &RenderArgs) -> Result<(), String> {
         yaw_deg: args.yaw,
         pitch_deg: args.pitch,
         distance: args.distance,
-        skeleton: args.skeleton,
+        // A model without meshes (BVH, .mcc) is its skeleton.
+        skeleton: args.skeleton || model.instances.is_empty(),
         grid: !args.no_grid,
     };
-    let (frames, warnings) = render_clip(
+    let (frames, warnings) = render_poses(
         &gpu,
         model,
         materials.as_ref(),
-        clip,
-        &times,
+        times.len(),
+        &bounds,
         &options,
-        |_, _, _| {},
+        |i, pose| {
+            poses
+                .evaluate(&asset, times[i], pose)
+                .map_err(|reason| RenderError::Input {
+                    what: format!("pose at {} s", times[i]),
+                    reason,
+                })
+        },
         |_| bar.inc(1),
     )
     .map_err(|e| e.to_string())?;
@@ -188,7 +322,7 @@ pub fn run(args: &RenderArgs) -> Result<(), String> {
     }
     let err = |e: marionette_render::RenderError| e.to_string();
     match target {
-        Target::Gif => write_gif(out, &frames, args.fps).map_err(err)?,
+        Target::Gif => write_gif_looping(out, &frames, args.fps, looping).map_err(err)?,
         Target::Png => write_png(out, &frames[0]).map_err(err)?,
         Target::Sheet(c, r) => {
             write_png(out, &contact_sheet(&frames, c, r).map_err(err)?).map_err(err)?

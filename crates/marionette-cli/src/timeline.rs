@@ -397,6 +397,19 @@ impl Timeline {
         Ok(Timeline { entries })
     }
 
+    /// Where the timeline ends, global seconds: the last entry's start (or the end of its
+    /// fade) plus one cycle of it ([`Plan::cycle_secs`]).
+    pub fn end_secs(&self, asset: &Asset) -> Result<f64, String> {
+        let last = &self.entries[self.entries.len() - 1];
+        let shown = last.fade.as_ref().map_or(last.start, |f| f.fade.end_secs());
+        Ok(shown + last.plan.cycle_secs(asset)?)
+    }
+
+    /// Whether the last entry loops (`loop = "repeat"` or `"pingpong"`).
+    pub fn loops(&self) -> bool {
+        self.entries[self.entries.len() - 1].plan.loops()
+    }
+
     /// Index of the entry shown at global `t` (the first one before every start).
     fn entry_at(&self, t: f64) -> usize {
         self.entries.iter().rposition(|e| e.start <= t).unwrap_or(0)
@@ -464,9 +477,13 @@ impl Timeline {
 
 /// Flags of `sample` that `--timeline` replaces.
 fn conflicting(args: &SampleArgs) -> Vec<&'static str> {
-    let p = &args.playback;
+    playback_flags_given(args.clip.is_some(), &args.playback, "once")
+}
+
+/// The playback flags given (`--clip` when `clip`; `--loop` when it is not `loop_default`).
+pub fn playback_flags_given(clip: bool, p: &PlaybackArgs, loop_default: &str) -> Vec<&'static str> {
     let mut out = Vec::new();
-    if args.clip.is_some() {
+    if clip {
         out.push("--clip");
     }
     if p.rate != 1.0 {
@@ -475,7 +492,7 @@ fn conflicting(args: &SampleArgs) -> Vec<&'static str> {
     if p.start != 0.0 {
         out.push("--start");
     }
-    if p.loop_mode != "once" {
+    if p.loop_mode != loop_default {
         out.push("--loop");
     }
     if !p.blend.is_empty() {

@@ -1,6 +1,6 @@
 //! Rendering a clip to a sequence of frames: the loop the CLI and the demos share.
 
-use crate::camera::{clip_bounds, Camera};
+use crate::camera::{clip_bounds, Aabb, Camera};
 use crate::error::RenderError;
 use crate::gpu::Gpu;
 use crate::overlay::Overlay;
@@ -55,7 +55,7 @@ pub fn render_clip(
     times: &[f32],
     options: &FrameOptions,
     mut pose_hook: impl FnMut(usize, f32, &mut PoseBuffers),
-    mut progress: impl FnMut(usize),
+    progress: impl FnMut(usize),
 ) -> Result<(Vec<Frame>, Vec<String>), RenderError> {
     if let Some(c) = clip {
         if c >= model.clips.len() {
@@ -71,37 +71,66 @@ pub fn render_clip(
             format!("{t} is not finite"),
         ));
     }
-    let mut scene = GpuModel::new(gpu, model, materials)?;
-    let renderer = Renderer::new(gpu, options.width, options.height)?;
     let bounds = clip_bounds(model, clip, 24);
-    let camera = Camera::framing(
-        &bounds,
-        options.yaw_deg,
-        options.pitch_deg,
-        options.distance,
-    );
-    let view = View::new(camera);
-    let mut pose = model.pose_buffers();
     let mut ctx = clip
         .map(|c| SamplingContext::new(&model.clips[c]))
         .unwrap_or_default();
-    let mut frames = Vec::with_capacity(times.len());
-    for (i, &t) in times.iter().enumerate() {
-        match clip {
-            Some(c) => model.evaluate_clip(c, &mut ctx, t, &mut pose),
-            None => model
-                .reset_to_rest(&mut pose)
-                .and_then(|_| model.finish_pose(&mut pose)),
-        }
-        .map_err(|e| RenderError::input(format!("pose at {t} s"), e.to_string()))?;
-        pose_hook(i, t, &mut pose);
-        scene.update(gpu, model, &pose)?;
+    render_poses(
+        gpu,
+        model,
+        materials,
+        times.len(),
+        &bounds,
+        options,
+        |i, pose| {
+            let t = times[i];
+            match clip {
+                Some(c) => model.evaluate_clip(c, &mut ctx, t, pose),
+                None => model
+                    .reset_to_rest(pose)
+                    .and_then(|_| model.finish_pose(pose)),
+            }
+            .map_err(|e| RenderError::input(format!("pose at {t} s"), e.to_string()))?;
+            pose_hook(i, t, pose);
+            Ok(())
+        },
+        progress,
+    )
+}
+
+/// Renders `count` frames whose poses come from `pose(frame, buffers)`, with the camera
+/// framed on `bounds` (e.g. [`crate::pose_bounds`] over the poses to be shown).
+///
+/// `pose` must leave `buffers` complete: local poses, morph weights, model matrices and
+/// palettes (`Model::finish_pose`). This is the general form of [`render_clip`], for poses
+/// that come from blends, cross-fades or timelines. `progress(frame)` runs after each frame.
+/// Returns the frames and the model's rendering warnings.
+#[allow(clippy::too_many_arguments)]
+pub fn render_poses(
+    gpu: &Gpu,
+    model: &Model,
+    materials: Option<&Materials>,
+    count: usize,
+    bounds: &Aabb,
+    options: &FrameOptions,
+    mut pose: impl FnMut(usize, &mut PoseBuffers) -> Result<(), RenderError>,
+    mut progress: impl FnMut(usize),
+) -> Result<(Vec<Frame>, Vec<String>), RenderError> {
+    let mut scene = GpuModel::new(gpu, model, materials)?;
+    let renderer = Renderer::new(gpu, options.width, options.height)?;
+    let camera = Camera::framing(bounds, options.yaw_deg, options.pitch_deg, options.distance);
+    let view = View::new(camera);
+    let mut buffers = model.pose_buffers();
+    let mut frames = Vec::with_capacity(count);
+    for i in 0..count {
+        pose(i, &mut buffers)?;
+        scene.update(gpu, model, &buffers)?;
         let mut overlay = Overlay::default();
         if options.grid {
-            overlay.add_grid(&bounds, 10);
+            overlay.add_grid(bounds, 10);
         }
         if options.skeleton {
-            overlay.add_skeleton(model, &pose, bounds.diagonal() * 0.006);
+            overlay.add_skeleton(model, &buffers, bounds.diagonal() * 0.006);
         }
         frames.push(renderer.render(
             gpu,

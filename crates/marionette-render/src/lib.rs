@@ -47,11 +47,11 @@ mod renderer;
 mod scene;
 pub mod shapes;
 
-pub use animation::{render_clip, FrameOptions};
+pub use animation::{render_clip, render_poses, FrameOptions};
 pub use camera::{clip_bounds, pose_bounds, Aabb, Camera};
 pub use error::{RenderError, DRIVER_HINT};
 pub use gpu::{Gpu, OverlayVertex, COLOR_FORMAT, DEPTH_FORMAT, SAMPLE_COUNT};
-pub use output::{contact_sheet, write_gif, write_png};
+pub use output::{contact_sheet, write_gif, write_gif_looping, write_png};
 pub use overlay::Overlay;
 pub use renderer::{Frame, Renderer, View};
 pub use scene::{DeformedPrimitive, GpuModel};

@@ -18,6 +18,17 @@ fn create(path: &Path) -> Result<BufWriter<File>, RenderError> {
 /// Writes a looping animated GIF at `fps` frames per second (GIF delays are whole
 /// hundredths of a second, so 30 fps plays at 33⅓). Colours are quantized per frame.
 pub fn write_gif(path: &Path, frames: &[Frame], fps: f32) -> Result<(), RenderError> {
+    write_gif_looping(path, frames, fps, true)
+}
+
+/// As [`write_gif`]; `looping` false writes a GIF that plays once and stays on its last
+/// frame (for a clip that does not loop).
+pub fn write_gif_looping(
+    path: &Path,
+    frames: &[Frame],
+    fps: f32,
+    looping: bool,
+) -> Result<(), RenderError> {
     let enc = |reason: String| RenderError::Encode {
         path: path.to_path_buf(),
         reason,
@@ -31,7 +42,11 @@ pub fn write_gif(path: &Path, frames: &[Frame], fps: f32) -> Result<(), RenderEr
     let mut encoder =
         gif::Encoder::new(file, w as u16, h as u16, &[]).map_err(|e| enc(e.to_string()))?;
     encoder
-        .set_repeat(gif::Repeat::Infinite)
+        .set_repeat(if looping {
+            gif::Repeat::Infinite
+        } else {
+            gif::Repeat::Finite(0)
+        })
         .map_err(|e| enc(e.to_string()))?;
     let delay = (100.0 / fps.max(0.01)).round().clamp(2.0, 65_535.0) as u16;
     for f in frames {
