@@ -67,12 +67,17 @@ impl Crowd {
         let (Some(a), Some(b)) = (model.clips.get(clip_a), model.clips.get(clip_b)) else {
             return Err(invalid(format!("clips {clip_a} and {clip_b} must exist")));
         };
-        let palette_len = model
+        let skin_data = model
             .skins
             .get(skin)
-            .ok_or_else(|| invalid(format!("skin {skin} does not exist")))?
-            .joints
-            .len();
+            .ok_or_else(|| invalid(format!("skin {skin} does not exist")))?;
+        let palette_len = skin_data.joints.len();
+        let joint_count = model.skeleton.joint_count();
+        if let Some(&j) = skin_data.joints.iter().find(|&&j| j as usize >= joint_count) {
+            return Err(invalid(format!(
+                "skin {skin} names joint {j}, past the skeleton's {joint_count}"
+            )));
+        }
         if a.duration <= 0.0 || b.duration <= 0.0 {
             return Err(invalid("clips must have a positive duration".into()));
         }
