@@ -1,6 +1,7 @@
 //! `marionette`: inspect and sample animation assets from the command line.
 
 mod bake_cache;
+mod bake_sprites;
 mod bench;
 mod compress;
 mod events;
@@ -11,6 +12,7 @@ mod pointcache_cmd;
 mod render;
 mod sample;
 mod sprite_cmd;
+mod sprite_render;
 mod stats;
 mod timeline;
 
@@ -48,8 +50,11 @@ enum Command {
     Stats(stats::StatsArgs),
     /// Compress clips under ACL's error metric and report size, ratio and error.
     Compress(compress::CompressArgs),
-    /// Render a clip on the GPU to an animated GIF, PNG frames or a contact sheet.
-    Render(render::RenderArgs),
+    /// Render a clip on the GPU to an animated GIF, PNG frames or a contact sheet (a sprite
+    /// sheet .json plays its tag into a GIF).
+    Render(sprite_render::RenderAll),
+    /// Bake a skeletal clip from several view directions into a sprite sheet PNG + Aseprite JSON.
+    BakeSprites(bake_sprites::BakeSpritesArgs),
     /// Time the runtime's stages (sampling, blending, local-to-model, skinning, crowds) on a file.
     Bench(bench::BenchArgs),
 }
@@ -61,7 +66,8 @@ fn main() -> ExitCode {
         Command::Sample(args) => sprite_cmd::run_sample(&args),
         Command::BakeCache(args) => bake_cache::run(&args),
         Command::Stats(args) => stats::run(&args),
-        Command::Render(args) => render::run(&args),
+        Command::Render(args) => sprite_render::run_any(&args),
+        Command::BakeSprites(args) => bake_sprites::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Compress(args) => compress::run(&args),
         Command::Events(args) => events::run(&args),

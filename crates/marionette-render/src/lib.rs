@@ -40,6 +40,7 @@ mod animation;
 mod camera;
 mod error;
 pub mod geometry;
+pub mod impostor;
 mod gpu;
 mod output;
 mod overlay;
