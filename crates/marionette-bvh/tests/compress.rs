@@ -47,10 +47,10 @@ fn fixture() -> &'static Fixture {
     })
 }
 
-/// Slack between grid samples: the bound is enforced at the samples; between them both clips
-/// interpolate (raw slerp of f32 keys, compressed nlerp of decoded keys), and the measured
-/// error over 4 000 random times was 0.0092 cm (under the 0.01 cm threshold itself).
-const BETWEEN_SAMPLES_SLACK: f32 = 1.1;
+/// Slack for `f32` rounding: the bound is enforced at the key times, the grid samples and
+/// a quarter, half and three quarters of the way between them; at other times the error may
+/// exceed it only by evaluation noise (a lossless encoding of 131_03 errs by far less).
+const BETWEEN_SAMPLES_SLACK: f32 = 1.01;
 
 #[test]
 fn every_take_meets_the_threshold_at_every_sample() {
@@ -135,7 +135,7 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
 
     /// At any time, on or between samples, the compressed clip stays within the stated error
-    /// of the raw clip (times the between-sample slack).
+    /// of the raw clip (to `f32` rounding).
     #[test]
     fn compressed_clip_stays_within_the_error_at_random_times(ratio in 0.0f32..=1.0) {
         let f = fixture();
@@ -164,4 +164,34 @@ fn measured_excess_between_samples() {
     }
     eprintln!("worst error over 4000 random times: {worst} cm");
     assert!(worst <= f.settings.error_threshold_cm * BETWEEN_SAMPLES_SLACK);
+}
+
+/// The other CMU takes and the centimetre dance, at random times (a subset in debug builds).
+#[test]
+fn other_takes_stay_within_the_error_at_random_times() {
+    let times = if cfg!(debug_assertions) { 150 } else { 2000 };
+    for (file, units) in [
+        ("131_01.bvh", UNITS_PER_CM_CMU),
+        ("pirouette.bvh", UNITS_PER_CM_CENTIMETRES),
+    ] {
+        let m = model(file);
+        let s = settings(units);
+        let (compressed, _) = compress(&m.clips[0], &m.skeleton, &s).unwrap();
+        let clip = &m.clips[0];
+        let mut eval = ErrorEvaluator::new(clip, &m.skeleton, &compressed, &s).unwrap();
+        let mut state = 0x9E37_79B9u32;
+        let mut worst = 0.0f32;
+        for _ in 0..times {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            let t = (state as f32 / u32::MAX as f32) * clip.duration;
+            worst = worst.max(eval.max_error_cm_at(t).unwrap());
+        }
+        eprintln!("{file}: worst error over {times} random times: {worst} cm");
+        assert!(
+            worst <= s.error_threshold_cm * BETWEEN_SAMPLES_SLACK,
+            "{file}: {worst} cm"
+        );
+    }
 }

@@ -129,6 +129,10 @@ fn grid(mcc: &Path) -> (f64, u64) {
     )
 }
 
+/// Between grid samples the bound holds to the `f32` noise of evaluating Fox (a lossless
+/// encoding errs by up to ~0.005 cm there: see `compress_any_time.rs`).
+const RUN_OFF_GRID_BOUND_CM: f64 = 0.015;
+
 /// Times on and off the sample grid, and past both ends (clamped).
 const BVH_TIMES: [f32; 9] = [0.0, 0.004, 0.5, 1.2345, 3.333, 5.01, 7.777, 9.17, 20.0];
 const RUN_TIMES: [f32; 8] = [0.0, 0.05, 0.1234, 0.4, 0.61, 0.9, 1.15, -1.0];
@@ -173,13 +177,14 @@ fn gltf_clips_round_trip_within_the_error_bound() {
     let dir = temp_dir("fox");
     let fox = assets().join("gltf/Fox.glb");
 
-    // Run's keys are 24 Hz with one 0.2 s gap, so no frame rate is detected and the
-    // compressor resamples it at 30 Hz (adjusted to end on the duration): the bound holds at
-    // the grid samples, not between them, where the raw clip bends at keys the grid misses.
+    // Run's keys are 24 Hz with one 0.2 s gap, so no frame rate is detected: the compressor
+    // samples it on the coarsest grid that holds every key (120 Hz), so the bound holds
+    // between grid samples too.
     let run = dir.join("fox-run.mcc");
     compress_to(&fox, "Run", &[], &run);
     let (rate, samples) = grid(&run);
-    assert_eq!(samples, 36);
+    assert_eq!(samples, 140);
+    assert!((rate - 120.0).abs() < 0.01, "{rate} Hz");
     let on_grid: Vec<f32> = [0u64, 1, 2, 7, 13, 20, 28, 34]
         .iter()
         .map(|&k| (k as f64 / rate) as f32)
@@ -187,10 +192,15 @@ fn gltf_clips_round_trip_within_the_error_bound() {
     let (worst, joints) = compare(&fox, &run, "Run", 0.01, &on_grid, Some(BOUND_CM));
     eprintln!("Fox Run at grid samples: max joint world-position difference {worst:.6} cm over {joints} joints");
     assert!(joints >= 24, "{joints}");
-    let (off, _) = compare(&fox, &run, "Run", 0.01, &RUN_TIMES, None);
-    eprintln!(
-        "Fox Run between grid samples: max difference {off:.4} cm (resampling, not the codec)"
+    let (off, _) = compare(
+        &fox,
+        &run,
+        "Run",
+        0.01,
+        &RUN_TIMES,
+        Some(RUN_OFF_GRID_BOUND_CM),
     );
+    eprintln!("Fox Run between grid samples: max difference {off:.4} cm");
 
     // Walk's keys are on a 24 Hz grid: the grid is the keys, and the bound holds anywhere.
     let walk = dir.join("fox-walk.mcc");

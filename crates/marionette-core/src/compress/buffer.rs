@@ -1,11 +1,12 @@
 //! The compressed-clip buffer: layout, writer and validating reader.
 //!
-//! All numbers are little-endian. Layout, version 1:
+//! All numbers are little-endian. Layout, version 2 (version 1 is read too: it is version 2
+//! without the STEP flag):
 //!
 //! | offset | size | field |
 //! |---|---|---|
 //! | 0 | 4 | magic `MRNC` |
-//! | 4 | 2 | version (1) |
+//! | 4 | 2 | version (2) |
 //! | 6 | 2 | reserved (0) |
 //! | 8 | 4 | total length of the buffer, bytes |
 //! | 12 | 4 | FNV-1a 32 checksum of bytes `16..total` |
@@ -18,7 +19,7 @@
 //! | 40 | 4 | name length `L` (UTF-8 bytes) |
 //! | 44 | 4 | data block length `D` (includes 4 bytes of read padding) |
 //! | 48 | L, padded to 4 | name |
-//! | … | 48 × T | joint tracks: kind u8, format u8, bits u8, dropped u8, joint u32, stride u32, key count u32, data offset u32, min 4×f32, extent 3×f32 |
+//! | … | 48 × T | joint tracks: kind u8, format u8, bits u8, flags u8 (bits 0–1: dropped rotation component; bit 7: STEP, hold each key until the next), joint u32, stride u32, key count u32, data offset u32, min 4×f32, extent 3×f32 |
 //! | … | 12 × W | weight tracks: slot u32, width u32, data offset u32 |
 //! | … | D | data block |
 
@@ -27,7 +28,9 @@ use super::{CompressedClip, TrackDesc, TrackFormat, TrackKind, WeightTrackDesc};
 /// Magic bytes at the start of every compressed clip.
 pub const MAGIC: [u8; 4] = *b"MRNC";
 /// The buffer version this build writes and reads.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
+/// Bit of the track entry's fourth byte that marks a STEP track (version 2).
+const STEP_FLAG: u8 = 0x80;
 const HEADER: usize = 48;
 const TRACK_ENTRY: usize = 48;
 const WEIGHT_ENTRY: usize = 12;
@@ -111,7 +114,8 @@ pub(crate) fn write(parts: &Parts) -> Result<CompressedClip, FormatError> {
         out.push(0);
     }
     for t in parts.tracks {
-        out.extend_from_slice(&[t.kind as u8, t.format as u8, t.bits, t.dropped]);
+        let flags = t.dropped | if t.step { STEP_FLAG } else { 0 };
+        out.extend_from_slice(&[t.kind as u8, t.format as u8, t.bits, flags]);
         put_u32(&mut out, t.joint);
         put_u32(&mut out, t.stride);
         put_u32(&mut out, t.key_count);
@@ -197,7 +201,7 @@ impl CompressedClip {
             return Err(FormatError::BadMagic { found: magic });
         }
         let version = u16::from_le_bytes([head[4], head[5]]);
-        if version != VERSION {
+        if version != VERSION && version != 1 {
             return Err(FormatError::Version {
                 found: version,
                 supported: VERSION,
@@ -257,7 +261,13 @@ impl CompressedClip {
         let mut tracks = Vec::with_capacity(track_count);
         for i in 0..track_count {
             let e = r.take(4, "track table")?;
-            let (kind, format, bits, dropped) = (e[0], e[1], e[2], e[3]);
+            let (kind, format, bits, flags) = (e[0], e[1], e[2], e[3]);
+            let step = version >= 2 && flags & STEP_FLAG != 0;
+            let dropped = if version >= 2 {
+                flags & !STEP_FLAG
+            } else {
+                flags
+            };
             let what = || format!("track {i}");
             let kind = match kind {
                 0 => TrackKind::Translation,
@@ -341,6 +351,7 @@ impl CompressedClip {
                 format,
                 bits,
                 dropped,
+                step,
                 joint,
                 stride: stride.max(1),
                 key_count,

@@ -448,8 +448,9 @@ impl CompressedAsset {
         Ok(asset)
     }
 
-    /// Decodes the compressed clip into a regular [`Clip`] with one LINEAR key per grid
-    /// sample (a single key for constant tracks), every key computed by the decompressor
+    /// Decodes the compressed clip into a regular [`Clip`] with one LINEAR (STEP for STEP
+    /// tracks) key per grid sample (a single key for constant tracks), every key computed by
+    /// the decompressor
     /// ([`DecompressionJob`]). The raw sampler interpolates between grid samples exactly as
     /// the compressed sampler does (lerp, shortest-path slerp), so sampling the decoded
     /// clip at any time gives the compressed clip's pose (to `f32` rounding). Default
@@ -518,11 +519,16 @@ impl CompressedAsset {
         for (k, (t, v)) in tracks.iter().zip(values).enumerate() {
             let key_times = times[..v.len()].to_vec();
             let label = format!("compressed track {k}");
+            let interpolation = if t.step {
+                Interpolation::Step
+            } else {
+                Interpolation::Linear
+            };
             match t.kind {
                 TrackKind::Translation => translations.push(Vec3Track::new(
                     &label,
                     t.joint,
-                    Interpolation::Linear,
+                    interpolation,
                     key_times,
                     v.iter().map(|x| x.translation).collect(),
                     1,
@@ -530,14 +536,14 @@ impl CompressedAsset {
                 TrackKind::Rotation => rotations.push(RotationTrack::new_rotation(
                     &label,
                     t.joint,
-                    Interpolation::Linear,
+                    interpolation,
                     key_times,
                     v.iter().map(|x| x.rotation).collect(),
                 )?),
                 TrackKind::Scale => scales.push(Vec3Track::new(
                     &label,
                     t.joint,
-                    Interpolation::Linear,
+                    interpolation,
                     key_times,
                     v.iter().map(|x| x.scale).collect(),
                     1,

@@ -5,7 +5,7 @@ use super::{
     sample_rotation, sample_vec3, CompressError, CompressedClip, CompressionSettings,
     DecompressionJob, TrackDesc, TrackFormat, TrackKind, WeightTrackDesc,
 };
-use crate::clip::Clip;
+use crate::clip::{Clip, Interpolation};
 use crate::local_to_model::local_to_model;
 use crate::sampling::{SamplingContext, SamplingJob};
 use crate::skeleton::{Skeleton, NO_PARENT};
@@ -18,7 +18,9 @@ pub const MAX_BITS: u8 = 24;
 /// Most grid samples a clip may have (about 9.7 hours at 120 Hz).
 pub const MAX_SAMPLES: u64 = 1 << 22;
 
-/// ACL-style error statistics over every `(sample, joint)` pair, centimetres.
+/// ACL-style error statistics over every `(time, joint)` pair, centimetres: the times are the
+/// raw clip's key times, the grid samples and a quarter, half and three quarters of the way between consecutive
+/// ones of each.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ErrorStats {
     /// Largest virtual-vertex displacement, cm.
@@ -47,7 +49,8 @@ pub struct CompressionReport {
     pub compressed_bytes: usize,
     /// `raw_bytes / compressed_bytes`.
     pub ratio: f64,
-    /// Error measured at every grid sample through the decoder.
+    /// Error measured through the decoder at the raw clip's key times, at every grid sample,
+    /// and at a quarter, half and three quarters of the way between consecutive ones of each (see [`measure_error`]).
     pub error: ErrorStats,
     /// Grid samples and their rate (Hz).
     pub sample_count: u32,
@@ -67,64 +70,153 @@ pub struct CompressionReport {
     pub relax_steps: usize,
 }
 
-/// Raw clip data resampled on the uniform grid.
+/// Raw clip data resampled on the uniform grid, and the raw clip at the evaluation times.
 struct Grid {
     n: usize,
     joints: usize,
     rate_hz: f32,
     times: Vec<f32>,
     local: Vec<Transform>,
-    model: Vec<Mat4>,
+    /// Where the error is measured: every grid sample, every raw key time, and a quarter, half
+    /// and three quarters of the way between consecutive ones of each (sorted).
+    eval_times: Vec<f32>,
+    /// Grid position of each evaluation time, as the decoder computes it.
+    eval_pos: Vec<f32>,
+    /// The raw clip at the evaluation times: local and model poses, `joints` per time.
+    eval_local: Vec<Transform>,
+    eval_model: Vec<Mat4>,
 }
 
-/// Samples `clip` on its grid (rest pose underneath).
-fn resample(
-    clip: &Clip,
-    skeleton: &Skeleton,
-    settings: &CompressionSettings,
-) -> Result<Grid, CompressError> {
-    let bad = |reason: String| CompressError::Clip {
-        clip: clip.name.clone(),
-        reason,
-    };
+/// Where the error is measured between consecutive grid samples and between consecutive raw
+/// keys, as fractions of the interval.
+const EVAL_FRACTIONS: [f32; 3] = [0.25, 0.5, 0.75];
+
+/// Most grid rate the key-lattice search tries, Hz.
+const MAX_LATTICE_HZ: u32 = 240;
+/// Resampling alone (the raw clip on the grid, linear between samples, no quantization)
+/// may use this share of the threshold at the evaluation times; the grid rate is doubled
+/// until it does.
+const RESAMPLING_SHARE: f32 = 0.25;
+/// Most doublings of the grid rate.
+const MAX_DOUBLINGS: u32 = 7;
+/// Pairs whose resampling error alone exceeds this share of the threshold cannot be repaired
+/// by spending bits (a STEP key off every grid the search tried): they are reported, not
+/// targeted.
+const UNFIXABLE_SHARE: f32 = 0.5;
+
+/// Every key time of the clip within `[0, duration]`, sorted, without duplicates.
+fn key_times(clip: &Clip) -> Vec<f32> {
+    let mut keys: Vec<f32> = clip
+        .all_times()
+        .flat_map(|t| t.iter().copied())
+        .filter(|t| (0.0..=clip.duration).contains(t))
+        .collect();
+    keys.sort_by(f32::total_cmp);
+    keys.dedup();
+    keys
+}
+
+/// The smallest integer rate (≤ [`MAX_LATTICE_HZ`]) whose grid holds every key (to 1% of a
+/// frame).
+fn key_lattice_hz(keys: &[f32]) -> Option<f32> {
+    (1..=MAX_LATTICE_HZ).map(|r| r as f32).find(|&r| {
+        keys.iter().all(|&t| {
+            let f = t as f64 * r as f64;
+            (f - f.round()).abs() < 0.01
+        })
+    })
+}
+
+/// The first grid rate to try: the clip's frame rate, else the coarsest rate whose grid
+/// holds every key, else [`CompressionSettings::resample_rate_hz`].
+fn base_rate_hz(clip: &Clip, keys: &[f32], settings: &CompressionSettings) -> f64 {
+    clip.frame_rate_hz
+        .filter(|r| r.is_finite() && *r > 0.0)
+        .or_else(|| key_lattice_hz(keys))
+        .unwrap_or(settings.resample_rate_hz) as f64
+}
+
+/// Frames (grid intervals) for `rate` over the clip, refusing grids over [`MAX_SAMPLES`].
+fn frames_for(clip: &Clip, rate: f64) -> Result<usize, CompressError> {
     let duration = clip.duration;
     if !(duration.is_finite() && duration >= 0.0) {
-        return Err(bad(format!("duration {duration} s")));
+        return Err(CompressError::Clip {
+            clip: clip.name.clone(),
+            reason: format!("duration {duration} s"),
+        });
     }
-    let rate = clip
-        .frame_rate_hz
-        .filter(|r| r.is_finite() && *r > 0.0)
-        .unwrap_or(settings.resample_rate_hz) as f64;
     let frames = (duration as f64 * rate).round();
     if frames + 1.0 > MAX_SAMPLES as f64 {
-        return Err(bad(format!(
-            "{frames} frames at {rate} Hz exceed the limit of {MAX_SAMPLES} samples"
-        )));
+        return Err(CompressError::Clip {
+            clip: clip.name.clone(),
+            reason: format!(
+                "{frames} frames at {rate} Hz exceed the limit of {MAX_SAMPLES} samples"
+            ),
+        });
     }
-    let frames = frames as usize;
+    Ok(frames as usize)
+}
+
+/// Samples `clip` on a grid of `frames` intervals ending at the duration (rest pose
+/// underneath), and at the evaluation times.
+fn build_grid(
+    clip: &Clip,
+    skeleton: &Skeleton,
+    frames: usize,
+    fallback_rate: f64,
+    keys: &[f32],
+) -> Result<Grid, CompressError> {
+    let duration = clip.duration;
     let n = frames + 1;
     // The grid ends exactly at the duration.
     let grid_rate = if frames > 0 {
         frames as f64 / duration as f64
     } else {
-        rate
+        fallback_rate
     };
+    // Grid times, snapped onto a raw key within 1% of a frame (so that a STEP key on the grid
+    // is sampled at its own time, not an f32 rounding before it).
+    let snap = 0.01 / grid_rate;
     let times: Vec<f32> = (0..n)
         .map(|i| {
             if i == frames {
-                duration
-            } else {
-                (i as f64 / grid_rate) as f32
+                return duration;
             }
+            let t = i as f64 / grid_rate;
+            let at = keys.partition_point(|&k| (k as f64) < t);
+            [at.checked_sub(1), Some(at)]
+                .into_iter()
+                .flatten()
+                .filter_map(|k| keys.get(k))
+                .find(|&&k| (k as f64 - t).abs() < snap)
+                .copied()
+                .unwrap_or(t as f32)
         })
         .collect();
+    // A quarter, half and three quarters of the way: a cubic's departure from the chord can
+    // vanish at the midpoint (an S-shaped Hermite segment), not at all three.
+    let between = |w: &[f32]| EVAL_FRACTIONS.map(|a| w[0] + (w[1] - w[0]) * a);
+    let mut eval_times: Vec<f32> = times
+        .iter()
+        .chain(keys)
+        .copied()
+        .chain(times.windows(2).flat_map(between))
+        .chain(keys.windows(2).flat_map(between))
+        .collect();
+    eval_times.sort_by(f32::total_cmp);
+    let close = (1e-4 / grid_rate) as f32;
+    eval_times.dedup_by(|b, a| *b - *a <= close);
+    let rate_f32 = grid_rate as f32;
+    let last = (n - 1) as f32;
+    let eval_pos = eval_times
+        .iter()
+        .map(|&t| (t.clamp(0.0, duration) * rate_f32).clamp(0.0, last))
+        .collect();
     let j = skeleton.joint_count();
-    let mut local = Vec::with_capacity(n * j);
-    let mut model = vec![Mat4::IDENTITY; n * j];
     let mut context = SamplingContext::new(clip);
-    let mut pose = skeleton.rest_pose().to_vec();
     let (offsets, mut weights) = weight_layout(clip)?;
-    for (i, &t) in times.iter().enumerate() {
+    let mut pose = skeleton.rest_pose().to_vec();
+    let mut sample = |t: f32, local: &mut Vec<Transform>| -> Result<(), CompressError> {
         pose.copy_from_slice(skeleton.rest_pose());
         SamplingJob {
             clip,
@@ -135,13 +227,23 @@ fn resample(
             weight_offsets: &offsets,
         }
         .run()?;
-        local_to_model(
-            skeleton.parents(),
-            &pose,
-            Mat4::IDENTITY,
-            &mut model[i * j..(i + 1) * j],
-        );
         local.extend_from_slice(&pose);
+        Ok(())
+    };
+    let mut local = Vec::with_capacity(n * j);
+    for &t in &times {
+        sample(t, &mut local)?;
+    }
+    let mut eval_local = Vec::with_capacity(eval_times.len() * j);
+    for &t in &eval_times {
+        sample(t, &mut eval_local)?;
+    }
+    let mut eval_model = vec![Mat4::IDENTITY; eval_times.len() * j];
+    for (pose, model) in eval_local
+        .chunks(j.max(1))
+        .zip(eval_model.chunks_mut(j.max(1)))
+    {
+        local_to_model(skeleton.parents(), pose, Mat4::IDENTITY, model);
     }
     Ok(Grid {
         n,
@@ -149,7 +251,10 @@ fn resample(
         rate_hz: grid_rate as f32,
         times,
         local,
-        model,
+        eval_times,
+        eval_pos,
+        eval_local,
+        eval_model,
     })
 }
 
@@ -234,7 +339,8 @@ fn stats_from(
     }
 }
 
-/// Decompresses every grid sample and returns the per-`(sample, joint)` errors (asset units).
+/// Decompresses the clip at every evaluation time (grid samples, raw key times and the
+/// midpoints between them) and returns the per-`(time, joint)` errors (asset units).
 fn grid_errors(
     grid: &Grid,
     skeleton: &Skeleton,
@@ -245,12 +351,12 @@ fn grid_errors(
     let verts = shell(shell_units);
     let mut pose = vec![Transform::IDENTITY; j];
     let mut model = vec![Mat4::IDENTITY; j];
-    let mut errors = Vec::with_capacity(grid.n * j);
-    for i in 0..grid.n {
+    let mut errors = Vec::with_capacity(grid.eval_times.len() * j);
+    for (i, &t) in grid.eval_times.iter().enumerate() {
         pose.copy_from_slice(skeleton.rest_pose());
-        clip.sample_kernel(grid.times[i], &mut pose);
+        clip.sample_kernel(t, &mut pose);
         local_to_model(skeleton.parents(), &pose, Mat4::IDENTITY, &mut model);
-        let raw = &grid.model[i * j..(i + 1) * j];
+        let raw = &grid.eval_model[i * j..(i + 1) * j];
         errors.extend(
             raw.iter()
                 .zip(&model)
@@ -260,7 +366,10 @@ fn grid_errors(
     errors
 }
 
-/// Measures a compressed clip against its source at every grid sample (ACL's metric).
+/// Measures a compressed clip against its source (ACL's metric) at the raw clip's key times,
+/// the compressed clip's grid samples, and a quarter, half and three quarters of the way
+/// between consecutive ones of each —
+/// the times [`compress`] measures, so the result equals its report.
 pub fn measure_error(
     clip: &Clip,
     skeleton: &Skeleton,
@@ -269,14 +378,21 @@ pub fn measure_error(
 ) -> Result<ErrorStats, CompressError> {
     settings.validate()?;
     check_fits(compressed, skeleton)?;
-    let grid = resample(clip, skeleton, settings)?;
+    let keys = key_times(clip);
+    let grid = build_grid(
+        clip,
+        skeleton,
+        compressed.sample_count().saturating_sub(1) as usize,
+        compressed.sample_rate_hz() as f64,
+        &keys,
+    )?;
     let errors = grid_errors(&grid, skeleton, compressed, settings.shell_units());
     Ok(stats_from(
         errors,
         settings.threshold_units(),
         settings.units_per_cm,
         grid.joints,
-        &grid.times,
+        &grid.eval_times,
     ))
 }
 
@@ -394,6 +510,8 @@ struct TrackInput {
     reach: f32,
     /// Rotation: the component to drop, with values flipped so that it is ≥ 0.
     dropped: u8,
+    /// Every source track of this property is STEP: keys hold, not interpolated.
+    step: bool,
 }
 
 /// A chosen encoding of one track.
@@ -422,6 +540,15 @@ impl TrackInput {
             TrackKind::Rotation => quat_angle(Quat::from_vec4(a), Quat::from_vec4(b)) * self.reach,
             TrackKind::Translation => (a - b).truncate().length(),
             TrackKind::Scale => (a - b).truncate().length() * self.reach,
+        }
+    }
+
+    /// This property of a raw pose, as a 4-vector.
+    fn of(&self, pose: &Transform) -> Vec4 {
+        match self.kind {
+            TrackKind::Translation => pose.translation.extend(0.0),
+            TrackKind::Rotation => Vec4::from(pose.rotation),
+            TrackKind::Scale => pose.scale.extend(0.0),
         }
     }
 
@@ -497,6 +624,7 @@ impl TrackInput {
             format: TrackFormat::Quantized,
             bits,
             dropped: self.dropped,
+            step: self.step,
             joint: self.joint,
             stride,
             key_count: keys.len() as u32,
@@ -524,6 +652,7 @@ impl TrackInput {
             format: TrackFormat::Raw,
             bits: 32,
             dropped: 0,
+            step: self.step,
             joint: self.joint,
             stride: 1,
             key_count: self.values.len() as u32,
@@ -534,16 +663,16 @@ impl TrackInput {
         (desc, bytes)
     }
 
-    /// Decoded value at grid sample `i` under `choice`.
-    fn decoded(&self, choice: &Choice, i: usize) -> Vec4 {
+    /// Decoded value at grid position `pos` under `choice`.
+    fn decoded(&self, choice: &Choice, pos: f32) -> Vec4 {
         match choice {
             Choice::Default => self.rest,
             Choice::Constant(v) => *v,
             Choice::Keys { desc, bytes } => {
                 let last = (self.values.len() - 1) as u32;
                 match self.kind {
-                    TrackKind::Rotation => Vec4::from(sample_rotation(desc, bytes, i as f32, last)),
-                    _ => sample_vec3(desc, bytes, i as f32, last).extend(0.0),
+                    TrackKind::Rotation => Vec4::from(sample_rotation(desc, bytes, pos, last)),
+                    _ => sample_vec3(desc, bytes, pos, last).extend(0.0),
                 }
             }
         }
@@ -551,7 +680,7 @@ impl TrackInput {
 
     fn max_error(&self, choice: &Choice) -> f32 {
         (0..self.values.len())
-            .map(|i| self.contribution(self.values[i], self.decoded(choice, i)))
+            .map(|i| self.contribution(self.values[i], self.decoded(choice, i as f32)))
             .fold(0.0, f32::max)
     }
 
@@ -630,44 +759,22 @@ impl BitWriter {
     }
 }
 
-/// Compresses `clip` (of `skeleton`) to meet `settings.error_threshold_cm` at every grid
-/// sample; returns the clip and a report of its size and measured error.
-pub fn compress(
+/// One [`TrackInput`] per joint property the clip animates, on `grid`, and for every joint
+/// the most animated tracks on a root → leaf chain through it (for the budget split).
+fn track_inputs(
     clip: &Clip,
     skeleton: &Skeleton,
+    grid: &Grid,
     settings: &CompressionSettings,
-) -> Result<(CompressedClip, CompressionReport), CompressError> {
-    settings.validate()?;
+) -> (Vec<TrackInput>, Vec<u32>) {
     let j = skeleton.joint_count();
-    weight_layout(clip)?; // rejects a morph slot driven with two widths
-    let widths: Vec<usize> = {
-        let slots = clip
-            .weights
-            .iter()
-            .map(|w| w.target as usize + 1)
-            .max()
-            .unwrap_or(0);
-        let mut widths = vec![0; slots];
-        for w in &clip.weights {
-            widths[w.target as usize] = w.width;
-        }
-        widths
-    };
-    clip.check_targets(j, &widths)
-        .map_err(|e| CompressError::Clip {
-            clip: clip.name.clone(),
-            reason: e.to_string(),
-        })?;
-    let grid = resample(clip, skeleton, settings)?;
     let shell_units = settings.shell_units();
-    let threshold = settings.threshold_units();
     let verts = shell(shell_units);
     let parents = skeleton.parents();
 
     // Reach of every joint: the farthest shell vertex of it or any descendant, over samples.
     let mut reach = vec![shell_units; j];
-    for i in 0..grid.n {
-        let m = &grid.model[i * j..(i + 1) * j];
+    for m in grid.eval_model.chunks(j.max(1)) {
         for d in 0..j {
             for v in verts {
                 let p = m[d].transform_point3(v);
@@ -685,14 +792,20 @@ pub fn compress(
 
     // The properties the clip animates, one compressed track each.
     let mut animated = vec![[false; 3]; j];
+    // STEP: every source track of the property is STEP.
+    let mut step = vec![[true; 3]; j];
+    let mut mark = |target: u32, slot: usize, interpolation: Interpolation| {
+        animated[target as usize][slot] = true;
+        step[target as usize][slot] &= interpolation == Interpolation::Step;
+    };
     for t in &clip.translations {
-        animated[t.target as usize][0] = true;
+        mark(t.target, 0, t.interpolation);
     }
     for t in &clip.rotations {
-        animated[t.target as usize][1] = true;
+        mark(t.target, 1, t.interpolation);
     }
     for t in &clip.scales {
-        animated[t.target as usize][2] = true;
+        mark(t.target, 2, t.interpolation);
     }
     // Tracks on the path root → joint, for the budget split.
     let mut on_path = vec![0u32; j];
@@ -770,9 +883,104 @@ pub fn compress(
                 rest,
                 reach: reach[k],
                 dropped,
+                step: step[k][slot],
             });
         }
     }
+
+    (inputs, deepest_below)
+}
+
+/// Per-`(evaluation time, joint)` error of resampling alone: every animated track stored raw
+/// at every grid sample (asset units).
+fn resampling_errors(
+    clip: &Clip,
+    skeleton: &Skeleton,
+    grid: &Grid,
+    inputs: &[TrackInput],
+    offsets: &[u32],
+    shell_units: f32,
+) -> Result<Vec<f32>, CompressError> {
+    let raw: Vec<Choice> = inputs
+        .iter()
+        .map(|t| {
+            let (desc, mut bytes) = t.encode_raw();
+            bytes.extend_from_slice(&[0u8; DATA_PADDING]);
+            Choice::Keys { desc, bytes }
+        })
+        .collect();
+    let lossless = assemble(clip, grid, inputs, &raw, offsets)?;
+    Ok(grid_errors(grid, skeleton, &lossless, shell_units))
+}
+
+/// Compresses `clip` (of `skeleton`) to meet `settings.error_threshold_cm` at the raw clip's
+/// key times, at every grid sample and between them (a quarter, half and three quarters of
+/// the way between consecutive ones);
+/// returns the clip and a report of its size and measured error.
+pub fn compress(
+    clip: &Clip,
+    skeleton: &Skeleton,
+    settings: &CompressionSettings,
+) -> Result<(CompressedClip, CompressionReport), CompressError> {
+    settings.validate()?;
+    let j = skeleton.joint_count();
+    weight_layout(clip)?; // rejects a morph slot driven with two widths
+    let widths: Vec<usize> = {
+        let slots = clip
+            .weights
+            .iter()
+            .map(|w| w.target as usize + 1)
+            .max()
+            .unwrap_or(0);
+        let mut widths = vec![0; slots];
+        for w in &clip.weights {
+            widths[w.target as usize] = w.width;
+        }
+        widths
+    };
+    clip.check_targets(j, &widths)
+        .map_err(|e| CompressError::Clip {
+            clip: clip.name.clone(),
+            reason: e.to_string(),
+        })?;
+    let keys = key_times(clip);
+    let shell_units = settings.shell_units();
+    let threshold = settings.threshold_units();
+    let parents = skeleton.parents();
+
+    // The grid: the clip's frame rate or the coarsest rate whose grid holds every key, doubled
+    // while resampling alone (the raw clip on the grid, linear or STEP between samples) uses
+    // more than a share of the threshold at the raw key times and between samples.
+    let base = base_rate_hz(clip, &keys, settings);
+    let (offsets, _) = weight_layout(clip)?;
+    let mut rate = base;
+    let mut grid = build_grid(clip, skeleton, frames_for(clip, rate)?, rate, &keys)?;
+    let (mut inputs, mut deepest_below) = track_inputs(clip, skeleton, &grid, settings);
+    let mut floor = resampling_errors(clip, skeleton, &grid, &inputs, &offsets, shell_units)?;
+    for _ in 0..MAX_DOUBLINGS {
+        let worst = floor.iter().copied().fold(0.0, f32::max);
+        if worst <= threshold * RESAMPLING_SHARE || clip.duration <= 0.0 {
+            break;
+        }
+        let Ok(frames) = frames_for(clip, rate * 2.0) else {
+            break;
+        };
+        let finer = build_grid(clip, skeleton, frames, rate * 2.0, &keys)?;
+        let (finer_inputs, finer_deepest) = track_inputs(clip, skeleton, &finer, settings);
+        let finer_floor =
+            resampling_errors(clip, skeleton, &finer, &finer_inputs, &offsets, shell_units)?;
+        // Not converging (a STEP key off the grid): keep the coarser grid.
+        if finer_floor.iter().copied().fold(0.0, f32::max) > 0.95 * worst {
+            break;
+        }
+        (grid, inputs, deepest_below, floor) = (finer, finer_inputs, finer_deepest, finer_floor);
+        rate *= 2.0;
+    }
+    // Pairs that resampling alone puts over half the threshold: bits cannot fix them.
+    let fixable: Vec<bool> = floor
+        .iter()
+        .map(|&e| e <= threshold * UNFIXABLE_SHARE)
+        .collect();
 
     // Initial choice: a share of the threshold per track on the longest chain through it.
     let mut budgets: Vec<f32> = inputs
@@ -786,7 +994,6 @@ pub fn compress(
         .map(|(t, &b)| t.choose(b, max_stride))
         .collect();
 
-    let (offsets, _) = weight_layout(clip)?;
     let build = |choices: &[Choice]| -> Result<CompressedClip, CompressError> {
         assemble(clip, &grid, &inputs, choices, &offsets)
     };
@@ -795,7 +1002,11 @@ pub fn compress(
     let mut repair_steps = 0;
     let max_steps = 64 + 8 * inputs.len();
     while repair_steps < max_steps {
-        let Some((worst, &max)) = errors.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))
+        let Some((worst, &max)) = errors
+            .iter()
+            .enumerate()
+            .filter(|&(k, _)| fixable[k])
+            .max_by(|a, b| a.1.total_cmp(b.1))
         else {
             break;
         };
@@ -803,7 +1014,9 @@ pub fn compress(
             break;
         }
         let (i, joint) = (worst / j, (worst % j) as u32);
-        // The track on the worst joint's chain that contributes most at that sample.
+        // The track on the worst joint's chain that contributes most at that time.
+        let raw_pose = &grid.eval_local[i * j..(i + 1) * j];
+        let pos = grid.eval_pos[i];
         let mut pick: Option<(usize, f32)> = None;
         let mut a = joint;
         while a != NO_PARENT {
@@ -816,7 +1029,7 @@ pub fn compress(
                         continue;
                     }
                 }
-                let c = t.contribution(t.values[i], t.decoded(&choices[ti], i));
+                let c = t.contribution(t.of(&raw_pose[a as usize]), t.decoded(&choices[ti], pos));
                 if pick.is_none_or(|(_, best)| c > best) {
                     pick = Some((ti, c));
                 }
@@ -835,7 +1048,12 @@ pub fn compress(
 
     // Relaxation: where the measured error leaves room, give tracks (largest first) twice
     // their budget and keep the cheaper encoding if the whole clip still meets the threshold.
-    let fits = |errors: &[f32]| errors.iter().all(|&e| e <= threshold);
+    let fits = |errors: &[f32]| {
+        errors
+            .iter()
+            .zip(&fixable)
+            .all(|(&e, &fix)| e <= threshold || !fix)
+    };
     let mut relax_steps = 0;
     if fits(&errors) {
         for _round in 0..RELAX_ROUNDS {
@@ -870,7 +1088,13 @@ pub fn compress(
         }
     }
 
-    let stats = stats_from(errors, threshold, settings.units_per_cm, j, &grid.times);
+    let stats = stats_from(
+        errors,
+        threshold,
+        settings.units_per_cm,
+        j,
+        &grid.eval_times,
+    );
     let mut report = CompressionReport {
         raw_bytes: j * grid.n * 40,
         clip_key_bytes: clip
@@ -956,6 +1180,7 @@ fn assemble(
                 format: TrackFormat::Constant,
                 bits: 0,
                 dropped: 0,
+                step: false,
                 joint: t.joint,
                 stride: 1,
                 key_count: 1,

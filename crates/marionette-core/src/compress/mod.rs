@@ -8,11 +8,13 @@
 //! nothing: the caller owns the output pose.
 //!
 //! ## Pipeline
-//! 1. **Uniform resampling.** The clip is sampled at its frame rate
-//!    ([`Clip::frame_rate_hz`](crate::Clip::frame_rate_hz): BVH, or detected from uniformly
-//!    spaced keys), else at [`CompressionSettings::resample_rate_hz`]. The rate is adjusted so
-//!    that the grid ends exactly at the clip's duration. STEP and CUBICSPLINE clips become
-//!    linear between grid samples: the error bound is met *at the samples*.
+//! 1. **Uniform resampling on a grid that tracks the raw clip.** The grid rate is the clip's
+//!    frame rate ([`Clip::frame_rate_hz`](crate::Clip::frame_rate_hz)), else the coarsest
+//!    integer rate (≤ 240 Hz) whose grid holds every key time, else
+//!    [`CompressionSettings::resample_rate_hz`], adjusted to end exactly at the duration; it is
+//!    doubled while resampling alone errs by more than a quarter of the threshold at the
+//!    evaluation times (below). LINEAR keys on the grid are exact between samples; STEP tracks
+//!    are stored as STEP; CUBICSPLINE gets a finer grid. See docs/COMPRESSION.md.
 //! 2. **Default and constant stripping.** A joint track whose every sample equals the rest
 //!    pose (within a small share of the error budget) is dropped: like an absent track in a
 //!    raw clip, the output keeps the rest pose the caller filled in. A track that never moves
@@ -36,7 +38,9 @@
 //!    then raw).
 //!
 //! ## Error metric (ACL's)
-//! For every joint `j` and every sample, three virtual vertices sit at
+//! For every joint `j` and every evaluation time — the raw clip's key times, the grid
+//! samples, and a quarter, half and three quarters of the way between consecutive ones of
+//! each — three virtual vertices sit at
 //! [`shell_distance_cm`](CompressionSettings::shell_distance_cm) along the joint's local
 //! x, y and z axes. Both poses go through the whole hierarchy to object (model) space, and
 //! the error of `(sample, joint)` is the largest distance between a vertex's raw and
@@ -204,6 +208,9 @@ pub struct TrackDesc {
     pub bits: u8,
     /// Rotation: the dropped component (0 = x … 3 = w), rebuilt as non-negative.
     pub dropped: u8,
+    /// STEP track: each key holds until the next one (the source track was STEP and the grid
+    /// holds all its keys); otherwise keys are interpolated (lerp, shortest-path slerp).
+    pub step: bool,
     /// Joint index.
     pub joint: u32,
     /// Samples per key (≥ 1): key `k` holds sample `min(k × stride, sample_count − 1)`.
@@ -493,9 +500,28 @@ fn bracket(desc: &TrackDesc, pos: f32, last: u32) -> (usize, usize, f32) {
     (k0 as usize, k0 as usize + 1, alpha)
 }
 
+/// A STEP track holds key `k0` until the next key; a position within this share of a grid
+/// interval before a key counts as on it (`time × rate` rounding).
+const STEP_SNAP: f32 = 1e-4;
+
+/// Keys and weight for a track at `pos`: STEP tracks take the earlier key (or the later one
+/// at its own position, to `f32` rounding).
+#[inline]
+fn keys_at(desc: &TrackDesc, pos: f32, last: u32) -> (usize, usize, f32) {
+    let (k0, k1, alpha) = bracket(desc, pos, last);
+    if desc.step {
+        (k0, k1, if alpha >= 1.0 - STEP_SNAP { 1.0 } else { 0.0 })
+    } else {
+        (k0, k1, alpha)
+    }
+}
+
 #[inline]
 fn sample_rotation(desc: &TrackDesc, data: &[u8], pos: f32, last: u32) -> Quat {
-    let (k0, k1, alpha) = bracket(desc, pos, last);
+    let (k0, k1, alpha) = keys_at(desc, pos, last);
+    if alpha == 1.0 && desc.step {
+        return decode_rotation(desc, data, k1);
+    }
     let a = decode_rotation(desc, data, k0);
     if alpha == 0.0 {
         return a;
@@ -508,7 +534,10 @@ fn sample_rotation(desc: &TrackDesc, data: &[u8], pos: f32, last: u32) -> Quat {
 
 #[inline]
 fn sample_vec3(desc: &TrackDesc, data: &[u8], pos: f32, last: u32) -> Vec3 {
-    let (k0, k1, alpha) = bracket(desc, pos, last);
+    let (k0, k1, alpha) = keys_at(desc, pos, last);
+    if alpha == 1.0 && desc.step {
+        return decode_components(desc, data, k1).truncate();
+    }
     let a = decode_components(desc, data, k0).truncate();
     if alpha == 0.0 {
         return a;
@@ -551,6 +580,7 @@ mod unit_tests {
             format: TrackFormat::Quantized,
             bits: 8,
             dropped: 0,
+            step: false,
             joint: 0,
             stride: 4,
             key_count: 4, // samples 0, 4, 8, 9 of 10

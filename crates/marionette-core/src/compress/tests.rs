@@ -217,14 +217,93 @@ proptest! {
         }
     }
 
-    /// At random times the compressed chain stays within the threshold (times the
-    /// between-samples slack used for the BVH takes).
+    /// At random times the compressed chain stays within the threshold (to f32 rounding).
     #[test]
     fn stays_within_the_error_at_random_times(ratio in 0.0f32..=1.0) {
         let (skeleton, clip, c, _) = compressed();
         let settings = CompressionSettings::default();
         let mut eval = ErrorEvaluator::new(&clip, &skeleton, &c, &settings).unwrap();
         let e = eval.max_error_cm_at(ratio * clip.duration).unwrap();
-        prop_assert!(e <= settings.error_threshold_cm * 1.1, "{e} cm");
+        prop_assert!(e <= settings.error_threshold_cm * 1.001, "{e} cm");
     }
+}
+
+/// A 2-joint clip with irregular key times (no frame rate; on a 40 Hz lattice): a STEP root
+/// translation and a CUBICSPLINE rotation.
+fn step_and_cubic() -> (Skeleton, Clip) {
+    let defs: Vec<JointDef> = (0..2usize)
+        .map(|i| JointDef {
+            name: format!("j{i}"),
+            parent: i.checked_sub(1),
+            rest: Transform {
+                translation: Vec3::new(0.0, 0.3 * i as f32, 0.0),
+                ..Transform::IDENTITY
+            },
+        })
+        .collect();
+    let (skeleton, _) = Skeleton::new(&defs).unwrap();
+    let times = vec![0.0, 0.375, 0.45, 1.025, 1.5];
+    let step = Vec3Track::new(
+        "t",
+        0,
+        Interpolation::Step,
+        times.clone(),
+        vec![
+            Vec3::ZERO,
+            Vec3::new(0.5, 0.0, 0.0),
+            Vec3::new(0.5, 0.2, 0.0),
+            Vec3::new(-0.3, 0.2, 0.1),
+            Vec3::new(0.0, 0.0, 0.4),
+        ],
+        1,
+    )
+    .unwrap();
+    let mut values = Vec::new();
+    for (k, _) in times.iter().enumerate() {
+        let q = Quat::from_rotation_z(0.6 * k as f32) * Quat::from_rotation_x(0.2 * k as f32);
+        let tangent = Quat::from_xyzw(0.3, -0.2, 0.4, 0.0);
+        values.extend([tangent, q, tangent]);
+    }
+    let cubic =
+        RotationTrack::new_rotation("r", 1, Interpolation::CubicSpline, times, values).unwrap();
+    let clip = Clip::new("steps", vec![step], vec![cubic], vec![], vec![]);
+    (skeleton, clip)
+}
+
+#[test]
+fn step_and_cubic_tracks_stay_within_the_error_between_samples() {
+    let (skeleton, clip) = step_and_cubic();
+    assert_eq!(clip.frame_rate_hz, None);
+    let settings = CompressionSettings::default();
+    let (c, report) = compress(&clip, &skeleton, &settings).unwrap();
+    assert!(report.error.max_cm <= 0.01, "{report:?}");
+    // The grid holds every key (40 Hz lattice), raised for the cubic: a multiple of 40 Hz.
+    let rate = c.sample_rate_hz();
+    assert!(
+        (rate / 40.0 - (rate / 40.0).round()).abs() < 1e-3,
+        "{rate} Hz"
+    );
+    assert!(rate > 40.0, "{rate} Hz: the cubic needs a finer grid");
+    assert!(
+        c.tracks().iter().any(|t| t.step),
+        "the STEP track is stored as STEP"
+    );
+    let back = CompressedClip::from_bytes(c.as_bytes().to_vec()).unwrap();
+    assert_eq!(back.tracks(), c.tracks());
+    let mut eval = ErrorEvaluator::new(&clip, &skeleton, &c, &settings).unwrap();
+    // Dense times, and just after each STEP key.
+    let mut worst = 0.0f32;
+    for i in 0..=3000 {
+        worst = worst.max(eval.max_error_cm_at(1.5 * i as f32 / 3000.0).unwrap());
+    }
+    for t in [0.375f32, 0.45, 1.025, 1.5] {
+        worst = worst.max(eval.max_error_cm_at(t).unwrap());
+        worst = worst.max(eval.max_error_cm_at(t + 1e-3).unwrap());
+    }
+    assert!(worst <= 0.01 * 1.001, "{worst} cm");
+    // The error report covers key times and times between samples: measuring again agrees.
+    assert_eq!(
+        measure_error(&clip, &skeleton, &c, &settings).unwrap(),
+        report.error
+    );
 }
