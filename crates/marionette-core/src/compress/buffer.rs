@@ -36,6 +36,9 @@ const TRACK_ENTRY: usize = 48;
 const WEIGHT_ENTRY: usize = 12;
 /// Bytes after the last key so that 4-byte reads never run past the block.
 pub(crate) const DATA_PADDING: usize = 4;
+/// Most joints a buffer may declare (2^20): callers size pose buffers by it, so a corrupted
+/// count must not ask for gigabytes.
+pub const MAX_JOINTS: u32 = 1 << 20;
 
 /// Why a buffer was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -236,6 +239,12 @@ impl CompressedClip {
         }
         if sample_count == 0 {
             return Err(invalid("sample count", "0"));
+        }
+        if joint_count > MAX_JOINTS {
+            return Err(invalid(
+                "joint count",
+                format!("{joint_count} (limit {MAX_JOINTS})"),
+            ));
         }
         if data_len < DATA_PADDING {
             return Err(invalid(
