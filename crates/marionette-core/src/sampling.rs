@@ -158,8 +158,9 @@ fn hermite_basis(s: f32) -> [f32; 4] {
 
 /// Spherical interpolation along the shortest arc.
 ///
-/// For keys up to 90° apart (`cos θ ≥ 0.7071` on the 4D arc, almost every pair in sampled
-/// animation) the weights `sin((1−t)θ)/sin θ` and `sin(tθ)/sin θ` come without trigonometry
+/// Keys less than ~3.6° apart (`cos θ > 0.9995` on the 4D arc) use nlerp, within 1e-6 rad
+/// of slerp there. For keys up to 90° apart (`cos θ ≥ 0.7071`, almost every other pair in
+/// sampled animation) the weights `sin((1−t)θ)/sin θ` and `sin(tθ)/sin θ` come without trigonometry
 /// from Eberly's polynomial form of slerp ("A Fast and Accurate Algorithm for Computing
 /// SLERP", 2011; degree 8 in `cos θ − 1`), whose own error there is 1.4e-8 — below f32
 /// rounding. Farther keys use `acos`/`sin`. `tests` check both against f64 slerp.
@@ -168,7 +169,10 @@ fn hermite_basis(s: f32) -> [f32; 4] {
 pub fn slerp_shortest(a: Quat, b: Quat, alpha: f32) -> Quat {
     let d = a.dot(b);
     let (b, x) = if d < 0.0 { (-b, -d) } else { (b, d) };
-    let x = x.min(1.0);
+    if x > 0.9995 {
+        // Keys less than ~3.6° apart: nlerp is within 1e-6 rad of slerp here, and cheapest.
+        return (a + (b - a) * alpha).normalize();
+    }
     let (wa, wb) = if x >= std::f32::consts::FRAC_1_SQRT_2 {
         (eberly_weight(1.0 - alpha, x), eberly_weight(alpha, x))
     } else {
