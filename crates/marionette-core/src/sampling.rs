@@ -158,7 +158,7 @@ fn hermite_basis(s: f32) -> [f32; 4] {
 
 /// Spherical interpolation along the shortest arc.
 ///
-/// Keys less than ~3.6° apart (`cos θ > 0.9995` on the 4D arc) use nlerp, within 1e-6 rad
+/// Keys whose rotations differ by less than ~3.6° (`cos θ > 0.9995`) use nlerp, within 1e-6 rad
 /// of slerp there. For keys up to 90° apart (`cos θ ≥ 0.7071`, almost every other pair in
 /// sampled animation) the weights `sin((1−t)θ)/sin θ` and `sin(tθ)/sin θ` come without trigonometry
 /// from Eberly's polynomial form of slerp ("A Fast and Accurate Algorithm for Computing
@@ -170,7 +170,7 @@ pub fn slerp_shortest(a: Quat, b: Quat, alpha: f32) -> Quat {
     let d = a.dot(b);
     let (b, x) = if d < 0.0 { (-b, -d) } else { (b, d) };
     if x > 0.9995 {
-        // Keys less than ~3.6° apart: nlerp is within 1e-6 rad of slerp here, and cheapest.
+        // Rotations less than ~3.6° apart: nlerp is within 1e-6 rad of slerp here, and cheapest.
         return (a + (b - a) * alpha).normalize();
     }
     let (wa, wb) = if x >= std::f32::consts::FRAC_1_SQRT_2 {
