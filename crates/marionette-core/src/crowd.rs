@@ -73,7 +73,11 @@ impl Crowd {
             .ok_or_else(|| invalid(format!("skin {skin} does not exist")))?;
         let palette_len = skin_data.joints.len();
         let joint_count = model.skeleton.joint_count();
-        if let Some(&j) = skin_data.joints.iter().find(|&&j| j as usize >= joint_count) {
+        if let Some(&j) = skin_data
+            .joints
+            .iter()
+            .find(|&&j| j as usize >= joint_count)
+        {
             return Err(invalid(format!(
                 "skin {skin} names joint {j}, past the skeleton's {joint_count}"
             )));
