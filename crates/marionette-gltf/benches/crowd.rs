@@ -37,7 +37,9 @@ fn synthetic(joints: usize) -> Model {
                 let values = times
                     .iter()
                     .map(|&t| {
-                        Quat::from_rotation_z((t * 6.28 + phase + j as f32 * 0.1).sin() * 0.3)
+                        Quat::from_rotation_z(
+                            (t * std::f32::consts::TAU + phase + j as f32 * 0.1).sin() * 0.3,
+                        )
                     })
                     .collect();
                 Track::new_rotation("r", j, Interpolation::Linear, times.clone(), values).unwrap()
@@ -47,7 +49,13 @@ fn synthetic(joints: usize) -> Model {
             .map(|j| {
                 let values = times
                     .iter()
-                    .map(|&t| Vec3::new(0.0, 0.1 + 0.01 * (t * 6.28 + phase).cos(), 0.0))
+                    .map(|&t| {
+                        Vec3::new(
+                            0.0,
+                            0.1 + 0.01 * (t * std::f32::consts::TAU + phase).cos(),
+                            0.0,
+                        )
+                    })
                     .collect();
                 Track::new("t", j, Interpolation::Linear, times.clone(), values, 1).unwrap()
             })
