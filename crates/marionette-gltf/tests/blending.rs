@@ -148,7 +148,8 @@ fn fifty_fifty_blend_matches_the_formula_on_fox_clips() {
         );
         for j in 0..a.len() {
             assert!(l[j].translation.abs_diff_eq(out[j].translation, 1e-4));
-            assert!(l[j].rotation.angle_between(out[j].rotation) < 1e-3);
+            // f64 angle: f32 `angle_between` is acos-limited to ~1e-3 near zero.
+            assert!(angle(l[j].rotation.as_dquat(), out[j].rotation.as_dquat()) < 1e-5);
         }
     }
     println!(
