@@ -178,13 +178,22 @@ fn gltf_clips_round_trip_within_the_error_bound() {
     let fox = assets().join("gltf/Fox.glb");
 
     // Run's keys are 24 Hz with one 0.2 s gap, so no frame rate is detected: the compressor
-    // samples it on the coarsest grid that holds every key (120 Hz), so the bound holds
-    // between grid samples too.
+    // samples it on a grid that holds every key (120 Hz, doubled while resampling alone uses
+    // over a quarter of the bound), so the bound holds between grid samples too.
     let run = dir.join("fox-run.mcc");
     compress_to(&fox, "Run", &[], &run);
     let (rate, samples) = grid(&run);
-    assert_eq!(samples, 140);
-    assert!((rate - 120.0).abs() < 0.01, "{rate} Hz");
+    // 120 Hz, doubled where resampling alone would use over a quarter of the bound.
+    let multiple = rate / 120.0;
+    assert!(
+        (multiple - multiple.round()).abs() < 1e-6 && multiple.round().log2().fract() == 0.0,
+        "{rate} Hz is not 120 Hz × 2^k"
+    );
+    assert_eq!(
+        samples as f64,
+        (1.1583333 * rate).round() + 1.0,
+        "{samples} samples at {rate} Hz"
+    );
     let on_grid: Vec<f32> = [0u64, 1, 2, 7, 13, 20, 28, 34]
         .iter()
         .map(|&k| (k as f64 / rate) as f32)

@@ -98,7 +98,7 @@ const MAX_LATTICE_HZ: u32 = 240;
 /// until it does.
 const RESAMPLING_SHARE: f32 = 0.25;
 /// Most doublings of the grid rate.
-const MAX_DOUBLINGS: u32 = 7;
+const MAX_DOUBLINGS: u32 = 9;
 /// Pairs whose resampling error alone exceeds this share of the threshold cannot be repaired
 /// by spending bits (a STEP key off every grid the search tried): they are reported, not
 /// targeted.
@@ -953,28 +953,34 @@ pub fn compress(
     // more than a share of the threshold at the raw key times and between samples.
     let base = base_rate_hz(clip, &keys, settings);
     let (offsets, _) = weight_layout(clip)?;
-    let mut rate = base;
-    let mut grid = build_grid(clip, skeleton, frames_for(clip, rate)?, rate, &keys)?;
+    let mut grid = build_grid(clip, skeleton, frames_for(clip, base)?, base, &keys)?;
     let (mut inputs, mut deepest_below) = track_inputs(clip, skeleton, &grid, settings);
     let mut floor = resampling_errors(clip, skeleton, &grid, &inputs, &offsets, shell_units)?;
+    let mut worst = floor.iter().copied().fold(0.0, f32::max);
+    // Keep doubling while over the share; adopt a finer grid only where it cuts the worst
+    // error by 5 % and by 5 % of the threshold (a STEP key off every grid never converges),
+    // but look past a doubling that does not help: a cubic segment's worst point can need two.
+    let mut candidate = base;
     for _ in 0..MAX_DOUBLINGS {
-        let worst = floor.iter().copied().fold(0.0, f32::max);
         if worst <= threshold * RESAMPLING_SHARE || clip.duration <= 0.0 {
             break;
         }
-        let Ok(frames) = frames_for(clip, rate * 2.0) else {
+        candidate *= 2.0;
+        let Ok(frames) = frames_for(clip, candidate) else {
             break;
         };
-        let finer = build_grid(clip, skeleton, frames, rate * 2.0, &keys)?;
+        let finer = build_grid(clip, skeleton, frames, candidate, &keys)?;
         let (finer_inputs, finer_deepest) = track_inputs(clip, skeleton, &finer, settings);
         let finer_floor =
             resampling_errors(clip, skeleton, &finer, &finer_inputs, &offsets, shell_units)?;
-        // Not converging (a STEP key off the grid): keep the coarser grid.
-        if finer_floor.iter().copied().fold(0.0, f32::max) > 0.95 * worst {
-            break;
+        let finer_worst = finer_floor.iter().copied().fold(0.0, f32::max);
+        // Both a relative and an absolute gain: f32 noise (Fox's ~100-unit coordinates against
+        // a 1e-4-unit threshold) moves the worst error by a few percent between grids.
+        if finer_worst <= 0.95 * worst && worst - finer_worst >= 0.05 * threshold {
+            (grid, inputs, deepest_below, floor) =
+                (finer, finer_inputs, finer_deepest, finer_floor);
+            worst = finer_worst;
         }
-        (grid, inputs, deepest_below, floor) = (finer, finer_inputs, finer_deepest, finer_floor);
-        rate *= 2.0;
     }
     // Pairs that resampling alone puts over half the threshold: bits cannot fix them.
     let fixable: Vec<bool> = floor
