@@ -33,22 +33,8 @@ pub struct BakeCacheArgs {
     pub json: bool,
 }
 
-/// Resolves a clip name or index.
-pub fn clip_index(asset: &Asset, name: &str) -> Result<usize, String> {
-    if asset.model.clips.is_empty() {
-        return Err("the file has no animations".into());
-    }
-    asset.model.find_clip(name).ok_or_else(|| {
-        let names: Vec<String> = asset
-            .model
-            .clips
-            .iter()
-            .enumerate()
-            .map(|(i, c)| format!("{i}: {}", c.name))
-            .collect();
-        format!("no clip '{name}' (clips: {})", names.join(", "))
-    })
-}
+/// Resolves a clip name or index (the same rules and message as `sample --clip`).
+pub use crate::sample::resolve_clip as clip_index;
 
 /// Evaluates a clip and deforms every primitive of every instance.
 pub struct Deformer<'a> {
