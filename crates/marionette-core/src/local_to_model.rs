@@ -2,7 +2,7 @@
 
 use crate::skeleton::{Skeleton, NO_PARENT};
 use crate::transform::Transform;
-use glam::Mat4;
+use glam::{Affine3A, Mat3A, Mat4, Vec3A};
 
 /// Why a job refused to run.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -34,7 +34,7 @@ pub struct LocalToModelJob<'a> {
     pub skeleton: &'a Skeleton,
     /// Local pose, one transform per joint.
     pub local: &'a [Transform],
-    /// Transform of the skeleton's frame in the output space.
+    /// Transform of the skeleton's frame in the output space (affine: last row 0, 0, 0, 1).
     pub root: Mat4,
     /// Output: model-space matrix per joint.
     pub output: &'a mut [Mat4],
@@ -56,17 +56,32 @@ impl LocalToModelJob<'_> {
     }
 }
 
-/// The kernel: `parents[i] < i` for non-roots (guaranteed by [`Skeleton`]).
+/// The kernel: `parents[i] < i` for non-roots (guaranteed by [`Skeleton`]); `root` affine.
 pub fn local_to_model(parents: &[u32], local: &[Transform], root: Mat4, output: &mut [Mat4]) {
     let n = parents.len();
     let (local, output) = (&local[..n], &mut output[..n]);
     for i in 0..n {
-        let m = local[i].to_mat4();
+        let t = &local[i];
+        // Affine products (3×4): a quarter fewer operations than 4×4; joints are affine.
+        let m = Affine3A::from_scale_rotation_translation(t.scale, t.rotation, t.translation);
         let p = parents[i];
         output[i] = if p == NO_PARENT {
-            root * m
+            root * Mat4::from(m)
         } else {
-            output[p as usize] * m
+            Mat4::from(affine_of(&output[p as usize]) * m)
         };
+    }
+}
+
+/// The affine part of a model matrix (its last row is (0, 0, 0, 1) for every joint).
+#[inline(always)]
+fn affine_of(m: &Mat4) -> Affine3A {
+    Affine3A {
+        matrix3: Mat3A::from_cols(
+            Vec3A::from_vec4(m.x_axis),
+            Vec3A::from_vec4(m.y_axis),
+            Vec3A::from_vec4(m.z_axis),
+        ),
+        translation: Vec3A::from_vec4(m.w_axis),
     }
 }
