@@ -331,6 +331,27 @@ struct Open {
     has_channels: bool,
 }
 
+/// Adds `joint` and opens its `{ … }` block: the brace either ended the name line
+/// (`brace_on_line`) or must come next.
+fn open_joint(
+    lx: &mut Lexer,
+    joints: &mut Vec<BvhJoint>,
+    stack: &mut Vec<Open>,
+    brace_on_line: bool,
+    joint: BvhJoint,
+) -> Result<(), BvhError> {
+    joints.push(joint);
+    if !brace_on_line {
+        lx.expect("{")?;
+    }
+    stack.push(Open {
+        joint: joints.len() - 1,
+        has_offset: false,
+        has_channels: false,
+    });
+    Ok(())
+}
+
 /// Parses BVH bytes (must be UTF-8; the error names the first bad line).
 pub fn parse_bytes(bytes: &[u8]) -> Result<Bvh, BvhError> {
     match std::str::from_utf8(bytes) {
@@ -413,7 +434,7 @@ pub fn parse(text: &str) -> Result<Bvh, BvhError> {
                 if words.is_empty() {
                     return Err(BvhError::MissingName { line, what });
                 }
-                joints.push(BvhJoint {
+                let joint = BvhJoint {
                     name: words.join(" "),
                     parent,
                     offset: [0.0; 3],
@@ -421,15 +442,8 @@ pub fn parse(text: &str) -> Result<Bvh, BvhError> {
                     first_column: channel_count,
                     is_end_site: false,
                     line,
-                });
-                if !brace_on_line {
-                    lx.expect("{")?;
-                }
-                stack.push(Open {
-                    joint: joints.len() - 1,
-                    has_offset: false,
-                    has_channels: false,
-                });
+                };
+                open_joint(&mut lx, &mut joints, &mut stack, brace_on_line, joint)?;
             }
             ("END", Some(open)) | ("ENDSITE", Some(open)) => {
                 let p = open.joint;
@@ -448,7 +462,7 @@ pub fn parse(text: &str) -> Result<Bvh, BvhError> {
                 if brace_on_line {
                     words.pop();
                 }
-                joints.push(BvhJoint {
+                let joint = BvhJoint {
                     name: format!("{}/EndSite", joints[p].name),
                     parent: Some(p),
                     offset: [0.0; 3],
@@ -456,15 +470,8 @@ pub fn parse(text: &str) -> Result<Bvh, BvhError> {
                     first_column: channel_count,
                     is_end_site: true,
                     line,
-                });
-                if !brace_on_line {
-                    lx.expect("{")?;
-                }
-                stack.push(Open {
-                    joint: joints.len() - 1,
-                    has_offset: false,
-                    has_channels: false,
-                });
+                };
+                open_joint(&mut lx, &mut joints, &mut stack, brace_on_line, joint)?;
             }
             ("OFFSET", Some(open)) => {
                 let j = open.joint;

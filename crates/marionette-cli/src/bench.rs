@@ -74,6 +74,28 @@ struct Report {
     crowd: Vec<CrowdRow>,
 }
 
+/// Samples `clip` at `time` into `local` (sizes come from the model, so this cannot fail
+/// except on a non-finite time, which the callers never pass).
+fn sample_into(
+    model: &marionette_core::Model,
+    clip: &marionette_core::Clip,
+    context: &mut SamplingContext,
+    time: f32,
+    local: &mut [marionette_core::Transform],
+    weights: &mut [f32],
+) -> Result<(), String> {
+    SamplingJob {
+        clip,
+        context,
+        time,
+        local,
+        weights,
+        weight_offsets: model.weight_offsets(),
+    }
+    .run()
+    .map_err(|e| e.to_string())
+}
+
 /// Median nanoseconds per call of `f`: warm-up, then 21 batches of about 2 ms each.
 fn median_ns(mut f: impl FnMut()) -> f64 {
     let warm = Instant::now();
@@ -125,45 +147,41 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         if t > a.duration {
             t -= a.duration;
         }
-        SamplingJob {
-            clip: a,
-            context: &mut ctx,
-            time: t,
-            local: &mut buffers.local,
-            weights: &mut buffers.weights,
-            weight_offsets: model.weight_offsets(),
-        }
-        .run()
+        sample_into(
+            model,
+            a,
+            &mut ctx,
+            t,
+            &mut buffers.local,
+            &mut buffers.weights,
+        )
         .expect("validated sizes");
     });
     let mut seed = 0x9E37_79B9u32;
     let sample_random = median_ns(|| {
         seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
         let time = (seed >> 8) as f32 / (1u32 << 24) as f32 * a.duration;
-        SamplingJob {
-            clip: a,
-            context: &mut ctx,
+        sample_into(
+            model,
+            a,
+            &mut ctx,
             time,
-            local: &mut buffers.local,
-            weights: &mut buffers.weights,
-            weight_offsets: model.weight_offsets(),
-        }
-        .run()
+            &mut buffers.local,
+            &mut buffers.weights,
+        )
         .expect("validated sizes");
     });
     let pose_a = buffers.local.clone();
     let mut pose_b = model.rest_local().to_vec();
     let mut ctx_b = SamplingContext::new(b);
-    SamplingJob {
-        clip: b,
-        context: &mut ctx_b,
-        time: b.duration * 0.5,
-        local: &mut pose_b,
-        weights: &mut buffers.weights,
-        weight_offsets: model.weight_offsets(),
-    }
-    .run()
-    .map_err(|e| e.to_string())?;
+    sample_into(
+        model,
+        b,
+        &mut ctx_b,
+        b.duration * 0.5,
+        &mut pose_b,
+        &mut buffers.weights,
+    )?;
     let mut blended = pose_a.clone();
     let blend2 = median_ns(|| {
         lerp_poses(black_box(&pose_a), &pose_b, 0.3, &mut blended).expect("sizes");
@@ -288,36 +306,17 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             String::new()
         }
     };
-    println!(
-        "  sample, forward 60 Hz  {:>10.0} ns  {}",
-        s.sample_forward,
-        per(s.sample_forward, joints)
-    );
-    println!(
-        "  sample, random seek    {:>10.0} ns  {}",
-        s.sample_random,
-        per(s.sample_random, joints)
-    );
-    println!(
-        "  blend 2 poses          {:>10.0} ns  {}",
-        s.blend2,
-        per(s.blend2, joints)
-    );
-    println!(
-        "  local-to-model         {:>10.0} ns  {}",
-        s.local_to_model,
-        per(s.local_to_model, joints)
-    );
-    println!(
-        "  skinning matrices      {:>10.0} ns  {}",
-        s.skinning_matrices,
-        per(s.skinning_matrices, skin_joints)
-    );
-    println!(
-        "  skin vertices (p + n)  {:>10.0} ns  {}",
-        s.skin_vertices,
-        per(s.skin_vertices, vertices)
-    );
+    let rows = [
+        ("sample, forward 60 Hz", s.sample_forward, joints),
+        ("sample, random seek", s.sample_random, joints),
+        ("blend 2 poses", s.blend2, joints),
+        ("local-to-model", s.local_to_model, joints),
+        ("skinning matrices", s.skinning_matrices, skin_joints),
+        ("skin vertices (p + n)", s.skin_vertices, vertices),
+    ];
+    for (label, ns, n) in rows {
+        println!("  {label:<22} {ns:>10.0} ns  {}", per(ns, n));
+    }
     for r in &report.crowd {
         println!(
             "  crowd of {:>6}, {} thread(s): {:8.3} ms/frame",
