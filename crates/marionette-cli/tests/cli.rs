@@ -198,3 +198,44 @@ fn errors_are_one_line_with_exit_status_1() {
         "invalid JSON",
     );
 }
+
+/// `bench --json` reports every stage the issue names (shape only: timings are not tested).
+#[test]
+fn bench_json_has_every_stage() {
+    let (code, out, err) = run(&[
+        "bench",
+        &asset("CesiumMan.glb"),
+        "--characters",
+        "3",
+        "--threads",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["joints"], 22);
+    assert_eq!(v["vertices"], 3273);
+    for stage in [
+        "sample_forward",
+        "sample_random",
+        "blend2",
+        "local_to_model",
+        "skinning_matrices",
+        "skin_vertices",
+    ] {
+        assert!(
+            v["ns_per_character"][stage].as_f64().unwrap() > 0.0,
+            "{stage}"
+        );
+    }
+    assert_eq!(v["crowd"][0]["characters"], 3);
+    assert_eq!(v["crowd"][0]["threads"], 1);
+    assert_one_line_error(
+        &["bench", &asset("MorphPrimitivesTest.glb")],
+        "no animations",
+    );
+    assert_one_line_error(
+        &["bench", &asset("Fox.glb"), "--threads", "0"],
+        "at least one thread",
+    );
+}
