@@ -32,6 +32,7 @@ pub mod playback;
 pub mod sampling;
 pub mod skeleton;
 pub mod skin;
+pub mod soa;
 pub mod sprite;
 pub mod sync;
 pub mod time;

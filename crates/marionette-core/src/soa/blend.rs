@@ -1,0 +1,76 @@
+//! Two-pose blending on SoA poses: [`crate::blend::lerp_poses`], four joints per instruction.
+
+use super::pose::{SoaQuat, SoaTransform, SoaVec3};
+use super::simd::sqrt4;
+use crate::blend::BlendError;
+use glam::Vec4;
+
+/// `out = lerp(a, b, weight_b)` per joint: translation and scale lerp, rotation nlerp in
+/// `a`'s hemisphere (normalized; `a`'s rotation where the sum vanishes) — the same
+/// operations as [`crate::blend::lerp_poses`]. `weight_b` is finite and in `[0, 1]`.
+pub fn lerp_soa_poses(
+    a: &[SoaTransform],
+    b: &[SoaTransform],
+    weight_b: f32,
+    out: &mut [SoaTransform],
+) -> Result<(), BlendError> {
+    if !(weight_b.is_finite() && (0.0..=1.0).contains(&weight_b)) {
+        return Err(BlendError::BadLerpWeight(weight_b));
+    }
+    crate::local_to_model::check_len("SoA lerp second pose", a.len(), b.len())?;
+    crate::local_to_model::check_len("SoA lerp output", a.len(), out.len())?;
+    lerp_soa_kernel(a, b, weight_b, out);
+    Ok(())
+}
+
+/// The kernel of [`lerp_soa_poses`] (weight checked by the caller; extra groups ignored).
+#[inline]
+pub fn lerp_soa_kernel(
+    a: &[SoaTransform],
+    b: &[SoaTransform],
+    weight_b: f32,
+    out: &mut [SoaTransform],
+) {
+    if weight_b == 0.0 {
+        out[..a.len()].copy_from_slice(a);
+        return;
+    }
+    if weight_b == 1.0 {
+        out[..a.len()].copy_from_slice(&b[..a.len()]);
+        return;
+    }
+    let (wa, wb) = (Vec4::splat(1.0 - weight_b), Vec4::splat(weight_b));
+    let lerp3 = |x: &SoaVec3, y: &SoaVec3| SoaVec3 {
+        x: x.x * wa + y.x * wb,
+        y: x.y * wa + y.y * wb,
+        z: x.z * wa + y.z * wb,
+    };
+    for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+        let (qa, qb) = (&x.rotation, &y.rotation);
+        // Flip b's lanes into a's hemisphere.
+        let flip = qa.dot(qb).cmplt(Vec4::ZERO);
+        let neg = |v: Vec4| Vec4::select(flip, -v, v);
+        let q = SoaQuat {
+            x: qa.x * wa + neg(qb.x) * wb,
+            y: qa.y * wa + neg(qb.y) * wb,
+            z: qa.z * wa + neg(qb.z) * wb,
+            w: qa.w * wa + neg(qb.w) * wb,
+        };
+        let len = sqrt4(q.dot(&q));
+        let ok = len.cmpgt(Vec4::splat(1e-12)) & len.is_finite_mask();
+        let normalized = SoaQuat {
+            x: q.x / len,
+            y: q.y / len,
+            z: q.z / len,
+            w: q.w / len,
+        };
+        o.rotation = SoaQuat {
+            x: Vec4::select(ok, normalized.x, qa.x),
+            y: Vec4::select(ok, normalized.y, qa.y),
+            z: Vec4::select(ok, normalized.z, qa.z),
+            w: Vec4::select(ok, normalized.w, qa.w),
+        };
+        o.translation = lerp3(&x.translation, &y.translation);
+        o.scale = lerp3(&x.scale, &y.scale);
+    }
+}

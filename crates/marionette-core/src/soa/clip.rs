@@ -1,0 +1,491 @@
+//! The runtime clip format: every joint's keys on one shared, frame-major timeline, in SoA.
+//!
+//! A [`SoaClip`] stores the clip's poses at the **union of its joint key times** (its
+//! *samples*). Sample `s` holds, group after group, the rotation, translation and scale
+//! lanes that change over the clip, so a forward player reads the keys it needs next from
+//! the next bytes; channels that never change are stored once ([`SoaClip::constant`]),
+//! joints the clip does not animate hold the skeleton's rest pose. Between two samples every
+//! LINEAR track of the source is still linear (translations, scales) or on one great arc
+//! (rotations), so sampling a `SoaClip` reproduces the source clip — within f32 rounding,
+//! and 1e-6 rad where the source's slerp takes its nlerp shortcut. STEP lanes hold the
+//! earlier sample. CUBICSPLINE intervals are subdivided into [`CUBIC_SUBDIVISIONS`]
+//! linear pieces (lossy; `tests/soa_fidelity.rs` in `marionette-gltf` measures it).
+//!
+//! Finding the interval for a time uses one cursor per playing clip ([`SoaCursor`], 4
+//! bytes): forward playback checks the current and next interval; any other jump reads a
+//! coarse index of the sample at the start of each time segment (one segment per sample)
+//! and walks forward from there, so a seek costs the same on a 1 s and a 1 h clip.
+//!
+//! Rotation keys are stored in the hemisphere of the previous sample (per lane), so the
+//! interpolation never flips signs; each (interval, group) carries the cheapest rotation
+//! interpolation that gives [`crate::sampling::slerp_shortest`]'s result.
+
+use super::pose::{group_count, SoaQuat, SoaTransform, SoaVec3, LANES};
+use crate::clip::{Clip, Interpolation, Track};
+use crate::sampling::sample_clip;
+use crate::skeleton::Skeleton;
+use crate::transform::Transform;
+use glam::Vec4;
+
+/// Linear pieces per CUBICSPLINE key interval.
+pub const CUBIC_SUBDIVISIONS: usize = 8;
+/// Most samples a `SoaClip` may hold (as the compressed format: 2^22).
+pub const MAX_SOA_SAMPLES: usize = 1 << 22;
+/// Stored offset of a channel that does not change over the clip.
+pub(crate) const CONSTANT: u32 = u32::MAX;
+
+/// Why a clip could not be laid out.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SoaClipError {
+    #[error("clip '{clip}': a track targets joint {joint}, past the skeleton's {joints} joints")]
+    JointOutOfRange {
+        clip: String,
+        joint: u32,
+        joints: usize,
+    },
+    #[error("clip '{clip}': {samples} samples exceed the limit of {MAX_SOA_SAMPLES}")]
+    TooManySamples { clip: String, samples: usize },
+    #[error("clip '{clip}': duration {duration} s is not finite and non-negative")]
+    BadDuration { clip: String, duration: f32 },
+}
+
+/// How one group's rotations interpolate over one sample interval (same result as
+/// `slerp_shortest` lane by lane).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub(crate) enum RotationPath {
+    /// Every lane's keys are within ~3.6° (`cos > 0.9995`): normalized lerp.
+    Nlerp = 0,
+    /// Every lane within 90° (`cos ≥ 0.7071`), some farther than 3.6°: Eberly's polynomial
+    /// on lanes past 3.6°, nlerp on the others.
+    Polynomial = 1,
+    /// Some lane farther than 90°: trigonometric slerp, lane by lane.
+    Trigonometric = 2,
+}
+
+/// Where a channel of a group lives, and which of its lanes interpolate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Channel {
+    /// Offset in a sample's keys, in `Vec4`s; [`CONSTANT`] when stored once.
+    pub offset: u32,
+    /// 1 on lanes that interpolate, 0 on STEP lanes (which hold the earlier sample).
+    pub lerp_lanes: Vec4,
+}
+
+/// The three channels of one group of four joints.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct GroupLayout {
+    pub rotation: Channel,
+    pub translation: Channel,
+    pub scale: Channel,
+}
+
+/// Interval cursor of one playing clip (4 bytes): where the last sample fell.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SoaCursor {
+    pub(crate) interval: u32,
+}
+
+/// A clip laid out for SoA sampling. Built once per clip and skeleton; `Send + Sync`, shared
+/// by every character that plays it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SoaClip {
+    pub(crate) name: String,
+    pub(crate) duration: f32,
+    pub(crate) joints: usize,
+    /// Sample times, seconds, non-decreasing (a time appears twice at a jump).
+    pub(crate) times: Vec<f32>,
+    pub(crate) groups: Vec<GroupLayout>,
+    /// Channels that never change, and the padding lanes, one per group.
+    pub(crate) constant: Vec<SoaTransform>,
+    /// `Vec4`s per sample.
+    pub(crate) stride: usize,
+    /// Frame-major keys: sample `s` is `keys[s * stride..(s + 1) * stride]`.
+    pub(crate) keys: Vec<Vec4>,
+    /// Rotation path per (interval, group): `paths[interval * groups + g]`.
+    pub(crate) paths: Vec<RotationPath>,
+    /// Segments per second of the seek index.
+    pub(crate) index_rate: f32,
+    /// Interval holding the start of each index segment.
+    pub(crate) index: Vec<u32>,
+}
+
+/// Union of the joint tracks' key times in `[0, duration]`, sorted; a time where some
+/// LINEAR/CUBICSPLINE track jumps (two keys at one time) appears twice. CUBICSPLINE
+/// intervals gain [`CUBIC_SUBDIVISIONS`]` − 1` interior times.
+fn sample_times(clip: &Clip) -> Vec<(f32, bool)> {
+    fn add<V>(track: &Track<V>, out: &mut Vec<(f32, bool)>) {
+        let t = &track.times;
+        for (k, &time) in t.iter().enumerate() {
+            let jump = track.interpolation != Interpolation::Step && k > 0 && t[k - 1] == time;
+            out.push((time, jump));
+            if track.interpolation == Interpolation::CubicSpline && k + 1 < t.len() {
+                let dt = t[k + 1] - time;
+                for i in 1..CUBIC_SUBDIVISIONS {
+                    out.push((time + dt * i as f32 / CUBIC_SUBDIVISIONS as f32, false));
+                }
+            }
+        }
+    }
+    let mut all = Vec::new();
+    clip.translations.iter().for_each(|t| add(t, &mut all));
+    clip.rotations.iter().for_each(|t| add(t, &mut all));
+    clip.scales.iter().for_each(|t| add(t, &mut all));
+    all.retain(|(t, _)| (0.0..=clip.duration).contains(t));
+    if all.is_empty() {
+        all.push((0.0, false));
+    }
+    all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    // One entry per time, marked as a jump if any track jumps there.
+    all.dedup_by(|b, a| {
+        if a.0 == b.0 {
+            a.1 |= b.1;
+            true
+        } else {
+            false
+        }
+    });
+    let mut times = Vec::with_capacity(all.len());
+    for (t, jump) in all {
+        if jump {
+            // The left limit first, then the value from the jump on.
+            times.push((t, true));
+        }
+        times.push((t, false));
+    }
+    times
+}
+
+impl SoaClip {
+    /// Lays out `clip`'s joint tracks (morph-weight tracks are not part of the SoA format)
+    /// for `skeleton`; unanimated joints hold the skeleton's rest pose.
+    pub fn from_clip(clip: &Clip, skeleton: &Skeleton) -> Result<SoaClip, SoaClipError> {
+        let joints = skeleton.joint_count();
+        if !(clip.duration.is_finite() && clip.duration >= 0.0) {
+            return Err(SoaClipError::BadDuration {
+                clip: clip.name.clone(),
+                duration: clip.duration,
+            });
+        }
+        let targets = (clip.translations.iter().map(|t| t.target))
+            .chain(clip.rotations.iter().map(|t| t.target))
+            .chain(clip.scales.iter().map(|t| t.target));
+        if let Some(joint) = targets.clone().find(|&j| j as usize >= joints) {
+            return Err(SoaClipError::JointOutOfRange {
+                clip: clip.name.clone(),
+                joint,
+                joints,
+            });
+        }
+        let times = sample_times(clip);
+        if times.len() > MAX_SOA_SAMPLES {
+            return Err(SoaClipError::TooManySamples {
+                clip: clip.name.clone(),
+                samples: times.len(),
+            });
+        }
+        // Sample the joint tracks (not the weights) at every time, into AoS poses.
+        let joint_clip = Clip {
+            weights: Vec::new(),
+            ..clip.clone()
+        };
+        let mut cursors = vec![0u32; joint_clip.track_count()];
+        let mut pose = skeleton.rest_pose().to_vec();
+        let mut poses: Vec<Transform> = Vec::with_capacity(times.len() * joints);
+        for &(t, left_limit) in &times {
+            let t = if left_limit && t > 0.0 {
+                f32::from_bits(t.to_bits() - 1)
+            } else {
+                t
+            };
+            sample_clip(&joint_clip, &mut cursors, t, &mut pose, &mut [], &[]);
+            poses.extend_from_slice(&pose);
+        }
+        let times: Vec<f32> = times.into_iter().map(|(t, _)| t).collect();
+        // Keep every rotation in the previous sample's hemisphere.
+        for s in 1..times.len() {
+            for j in 0..joints {
+                let prev = poses[(s - 1) * joints + j].rotation;
+                let q = &mut poses[s * joints + j].rotation;
+                if prev.dot(*q) < 0.0 {
+                    *q = -*q;
+                }
+            }
+        }
+        // Per-joint interpolation of each channel (STEP holds).
+        let mut step = vec![[false; 3]; joints];
+        for t in &clip.translations {
+            step[t.target as usize][1] = t.interpolation == Interpolation::Step;
+        }
+        for t in &clip.rotations {
+            step[t.target as usize][0] = t.interpolation == Interpolation::Step;
+        }
+        for t in &clip.scales {
+            step[t.target as usize][2] = t.interpolation == Interpolation::Step;
+        }
+        Ok(Self::lay_out(clip, joints, times, &poses, &step))
+    }
+
+    /// Builds the SoA layout from AoS poses at `times` (`times.len() × joints`).
+    fn lay_out(
+        clip: &Clip,
+        joints: usize,
+        times: Vec<f32>,
+        poses: &[Transform],
+        step: &[[bool; 3]],
+    ) -> SoaClip {
+        let samples = times.len();
+        let groups = group_count(joints);
+        let at = |s: usize, j: usize| &poses[s * joints + j];
+        let lanes = |g: usize| g * LANES..(g * LANES + LANES).min(joints);
+        let changes = |g: usize, get: &dyn Fn(&Transform) -> Vec4| {
+            lanes(g).any(|j| (1..samples).any(|s| get(at(s, j)) != get(at(0, j))))
+        };
+        let rot = |t: &Transform| Vec4::from(t.rotation);
+        let tra = |t: &Transform| t.translation.extend(0.0);
+        let sca = |t: &Transform| t.scale.extend(0.0);
+        let mut stride = 0usize;
+        let mut layouts = Vec::with_capacity(groups);
+        let mut constant = vec![SoaTransform::IDENTITY; groups];
+        for (g, c) in constant.iter_mut().enumerate() {
+            for (i, j) in lanes(g).enumerate() {
+                c.set_lane(i, at(0, j));
+            }
+            let mut channel = |animated: bool, width: usize, which: usize| {
+                let mut lerp = Vec4::ZERO;
+                for (i, j) in lanes(g).enumerate() {
+                    lerp[i] = if step[j][which] { 0.0 } else { 1.0 };
+                }
+                let offset = if animated {
+                    stride += width;
+                    (stride - width) as u32
+                } else {
+                    CONSTANT
+                };
+                Channel {
+                    offset,
+                    lerp_lanes: lerp,
+                }
+            };
+            layouts.push(GroupLayout {
+                rotation: channel(changes(g, &rot), 4, 0),
+                translation: channel(changes(g, &tra), 3, 1),
+                scale: channel(changes(g, &sca), 3, 2),
+            });
+        }
+        let mut keys = vec![Vec4::ZERO; samples * stride];
+        for s in 0..samples {
+            let frame = &mut keys[s * stride..(s + 1) * stride];
+            for (g, layout) in layouts.iter().enumerate() {
+                let mut group = SoaTransform::IDENTITY;
+                for (i, j) in lanes(g).enumerate() {
+                    group.set_lane(i, at(s, j));
+                }
+                let put = |frame: &mut [Vec4], offset: u32, values: &[Vec4]| {
+                    if offset != CONSTANT {
+                        frame[offset as usize..offset as usize + values.len()]
+                            .copy_from_slice(values);
+                    }
+                };
+                let r = group.rotation;
+                put(frame, layout.rotation.offset, &[r.x, r.y, r.z, r.w]);
+                let t = group.translation;
+                put(frame, layout.translation.offset, &[t.x, t.y, t.z]);
+                let sc = group.scale;
+                put(frame, layout.scale.offset, &[sc.x, sc.y, sc.z]);
+            }
+        }
+        // Rotation path per (interval, group), from the cosines the kernel will see.
+        let intervals = samples.saturating_sub(1);
+        let mut paths = vec![RotationPath::Nlerp; intervals * groups];
+        for s in 0..intervals {
+            for (g, layout) in layouts.iter().enumerate() {
+                if layout.rotation.offset == CONSTANT {
+                    continue;
+                }
+                let (a, b) = (
+                    load_quat(&keys[s * stride..], layout.rotation.offset),
+                    load_quat(&keys[(s + 1) * stride..], layout.rotation.offset),
+                );
+                let d = a.dot(&b).abs();
+                let live = layout.rotation.lerp_lanes;
+                let min = (0..LANES)
+                    .filter(|&i| live[i] != 0.0)
+                    .map(|i| d[i])
+                    .fold(1.0f32, f32::min);
+                paths[s * groups + g] = if min > NLERP_COS {
+                    RotationPath::Nlerp
+                } else if min >= POLY_COS {
+                    RotationPath::Polynomial
+                } else {
+                    RotationPath::Trigonometric
+                };
+            }
+        }
+        // Seek index: one segment per sample over [0, duration].
+        let segments = samples.max(1);
+        let index_rate = if clip.duration > 0.0 {
+            segments as f32 / clip.duration
+        } else {
+            0.0
+        };
+        let index = (0..segments)
+            .map(|b| {
+                let start = b as f32 / index_rate.max(f32::MIN_POSITIVE);
+                let at = times.partition_point(|&t| t <= start);
+                at.saturating_sub(1).min(intervals.saturating_sub(1)) as u32
+            })
+            .collect();
+        SoaClip {
+            name: clip.name.clone(),
+            duration: clip.duration,
+            joints,
+            times,
+            groups: layouts,
+            constant,
+            stride,
+            keys,
+            paths,
+            index_rate,
+            index,
+        }
+    }
+
+    /// The source clip's name.
+    #[must_use]
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Duration, seconds.
+    #[must_use]
+    pub fn duration(&self) -> f32 {
+        self.duration
+    }
+
+    /// Joints of the skeleton it was laid out for.
+    #[must_use]
+    pub fn joint_count(&self) -> usize {
+        self.joints
+    }
+
+    /// SoA groups (a sampled pose's length).
+    #[must_use]
+    pub fn group_count(&self) -> usize {
+        self.groups.len()
+    }
+
+    /// Sample times, seconds.
+    #[must_use]
+    pub fn sample_times(&self) -> &[f32] {
+        &self.times
+    }
+
+    /// Bytes of key data read per sample (both ends of an interval read twice this).
+    #[must_use]
+    pub fn bytes_per_sample(&self) -> usize {
+        self.stride * std::mem::size_of::<Vec4>()
+    }
+
+    /// Total bytes held (keys, constants, layout, paths, index, times).
+    #[must_use]
+    pub fn size_bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.keys.len() * size_of::<Vec4>()
+            + self.constant.len() * size_of::<SoaTransform>()
+            + self.groups.len() * size_of::<GroupLayout>()
+            + self.paths.len()
+            + (self.index.len() + self.times.len()) * 4
+    }
+
+    /// The samples around `t` and the fraction between them: `times[s0] <= t < times[s1]`
+    /// with `s1 = s0 + 1`, or `s0 = s1` (fraction 0) before the first and from the last
+    /// sample on.
+    #[inline]
+    pub(crate) fn locate(&self, t: f32, cursor: &mut SoaCursor) -> Located {
+        let times = &self.times;
+        let n = times.len();
+        if n < 2 || t <= times[0] {
+            cursor.interval = 0;
+            return Located::at(0);
+        }
+        if t >= times[n - 1] {
+            cursor.interval = (n - 2) as u32;
+            return Located::at(n - 1);
+        }
+        let mut k = (cursor.interval as usize).min(n - 2);
+        if !(times[k] <= t && t < times[k + 1]) {
+            if t >= times[k + 1] && k + 2 < n && t < times[k + 2] {
+                k += 1;
+            } else {
+                // Seek: start at the index segment's interval and walk forward.
+                let segment = ((t * self.index_rate) as usize).min(self.index.len() - 1);
+                k = self.index[segment] as usize;
+                while k + 2 < n && times[k + 1] <= t {
+                    k += 1;
+                }
+            }
+        }
+        cursor.interval = k as u32;
+        let (t0, t1) = (times[k], times[k + 1]);
+        Located {
+            s0: k,
+            s1: k + 1,
+            alpha: (t - t0) / (t1 - t0),
+        }
+    }
+
+    /// The rotation path of interval `k` for group `g` (Nlerp for a single sample).
+    #[inline(always)]
+    pub(crate) fn path(&self, k: usize, g: usize) -> RotationPath {
+        let k = k.min(self.times.len().saturating_sub(2));
+        self.paths
+            .get(k * self.groups.len() + g)
+            .copied()
+            .unwrap_or(RotationPath::Nlerp)
+    }
+}
+
+/// Two samples and the fraction between them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Located {
+    pub s0: usize,
+    pub s1: usize,
+    pub alpha: f32,
+}
+
+impl Located {
+    fn at(s: usize) -> Located {
+        Located {
+            s0: s,
+            s1: s,
+            alpha: 0.0,
+        }
+    }
+}
+
+/// Rotations less than ~3.6° apart: nlerp (as `slerp_shortest`).
+pub(crate) const NLERP_COS: f32 = 0.9995;
+/// Rotations up to 90° apart: Eberly's polynomial (as `slerp_shortest`).
+pub(crate) const POLY_COS: f32 = std::f32::consts::FRAC_1_SQRT_2;
+
+#[inline(always)]
+pub(crate) fn load_quat(keys: &[Vec4], offset: u32) -> SoaQuat {
+    let o = offset as usize;
+    SoaQuat {
+        x: keys[o],
+        y: keys[o + 1],
+        z: keys[o + 2],
+        w: keys[o + 3],
+    }
+}
+
+#[inline(always)]
+pub(crate) fn load_vec3(keys: &[Vec4], offset: u32) -> SoaVec3 {
+    let o = offset as usize;
+    SoaVec3 {
+        x: keys[o],
+        y: keys[o + 1],
+        z: keys[o + 2],
+    }
+}

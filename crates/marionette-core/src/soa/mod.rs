@@ -1,0 +1,30 @@
+//! The SIMD runtime path: SoA poses, the frame-major [`SoaClip`] format, and SoA sampling,
+//! blending and local-to-model.
+//!
+//! Four joints share each `glam::Vec4` (SSE2 on x86_64, NEON on aarch64, scalar elsewhere;
+//! stable Rust, no `unsafe`). Every kernel here has a scalar counterpart that tests hold it
+//! to within 1e-6 relative: [`sample_soa_reference`], [`crate::blend::lerp_poses`],
+//! [`crate::local_to_model::local_to_model`].
+//!
+//! ```text
+//! Clip ──SoaClip::from_clip──▶ SoaClip ──sample_soa──▶ [SoaTransform] ──lerp_soa_poses──▶
+//!      ──soa_local_to_model──▶ [Mat4] model ──Skin::skinning_matrices──▶ palette
+//! ```
+//!
+//! Per playing clip a character keeps one [`SoaCursor`] (4 bytes); a sampled pose is
+//! `4 × 40` bytes per four joints.
+
+mod blend;
+mod clip;
+mod local_to_model;
+mod pose;
+mod sample;
+mod simd;
+#[cfg(test)]
+mod tests;
+
+pub use blend::{lerp_soa_kernel, lerp_soa_poses};
+pub use clip::{SoaClip, SoaClipError, SoaCursor, CUBIC_SUBDIVISIONS, MAX_SOA_SAMPLES};
+pub use local_to_model::{soa_local_to_model, SoaLocalToModelJob};
+pub use pose::{from_soa, group_count, to_soa, SoaQuat, SoaTransform, SoaVec3, LANES};
+pub use sample::{sample_soa, sample_soa_reference, SoaSamplingJob};

@@ -1,0 +1,238 @@
+//! Sampling a [`SoaClip`] into an SoA pose, four joints per instruction.
+//!
+//! [`sample_soa`] is the SIMD kernel; [`sample_soa_reference`] computes the same pose joint by
+//! joint with the scalar [`slerp_shortest`] and `Vec3` lerp, and is what tests hold the
+//! kernel to.
+
+use super::clip::{load_quat, load_vec3, Channel, RotationPath, SoaClip, SoaCursor, CONSTANT};
+use super::pose::{SoaQuat, SoaTransform, SoaVec3, LANES};
+use super::simd::sqrt4;
+use crate::local_to_model::{check_len, JobError};
+use crate::sampling::slerp_shortest;
+use crate::transform::Transform;
+use glam::Vec4;
+
+/// Samples a [`SoaClip`] at a clip-local time into an SoA pose (every joint of the
+/// skeleton: unanimated ones get the rest pose).
+pub struct SoaSamplingJob<'a> {
+    pub clip: &'a SoaClip,
+    /// This playing instance's cursor (4 bytes; reset with `SoaCursor::default()`).
+    pub cursor: &'a mut SoaCursor,
+    /// Clip-local time, seconds; finite. Outside `[0, duration]` the end samples hold.
+    pub time: f32,
+    /// At least [`SoaClip::group_count`] groups.
+    pub output: &'a mut [SoaTransform],
+}
+
+impl SoaSamplingJob<'_> {
+    /// Checks the time and the output size.
+    pub fn validate(&self) -> Result<(), JobError> {
+        if !self.time.is_finite() {
+            return Err(JobError::Invalid {
+                what: "SoA sampling time",
+                reason: format!("{} is not finite", self.time),
+            });
+        }
+        check_len(
+            "SoA sampling output",
+            self.clip.group_count(),
+            self.output.len(),
+        )
+    }
+
+    /// Validates, then samples.
+    pub fn run(&mut self) -> Result<(), JobError> {
+        self.validate()?;
+        sample_soa(self.clip, self.cursor, self.time, self.output);
+        Ok(())
+    }
+}
+
+// Eberly's slerp coefficients, as in `sampling::eberly_weight` (n = 8, last term × MU).
+const MU: f32 = 1.852_981_1;
+const U: [f32; 8] = [
+    1.0 / 3.0,
+    1.0 / 10.0,
+    1.0 / 21.0,
+    1.0 / 36.0,
+    1.0 / 55.0,
+    1.0 / 78.0,
+    1.0 / 105.0,
+    MU / 136.0,
+];
+const V: [f32; 8] = [
+    1.0 / 3.0,
+    2.0 / 5.0,
+    3.0 / 7.0,
+    4.0 / 9.0,
+    5.0 / 11.0,
+    6.0 / 13.0,
+    7.0 / 15.0,
+    MU * 8.0 / 17.0,
+];
+
+/// `sin(t·θ) / sin θ` per lane for `cos θ = x`, the same operations as the scalar weight.
+#[inline(always)]
+fn eberly_weight4(t: Vec4, xm1: Vec4) -> Vec4 {
+    let t2 = t * t;
+    let mut acc = Vec4::ONE;
+    for i in (0..8).rev() {
+        acc = Vec4::ONE + (Vec4::splat(U[i]) * t2 - Vec4::splat(V[i])) * xm1 * acc;
+    }
+    t * acc
+}
+
+/// Normalized lerp of four quaternions (`a + (b − a)·α`, then `· 1/|q|`).
+#[inline(always)]
+fn nlerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
+    let q = SoaQuat {
+        x: a.x + (b.x - a.x) * alpha,
+        y: a.y + (b.y - a.y) * alpha,
+        z: a.z + (b.z - a.z) * alpha,
+        w: a.w + (b.w - a.w) * alpha,
+    };
+    let inv_len = Vec4::ONE / sqrt4(q.dot(&q));
+    q.scaled(inv_len)
+}
+
+/// `slerp_shortest` on four lanes whose cosines are all ≥ 1/√2 (keys in one hemisphere).
+#[inline(always)]
+fn polynomial_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
+    let d = a.dot(b);
+    // Lanes that hold (STEP, or exactly on a sample) take the nlerp form too: it returns `a`.
+    let near = d.cmpgt(Vec4::splat(super::clip::NLERP_COS)) | alpha.cmpeq(Vec4::ZERO);
+    let xm1 = d - Vec4::ONE;
+    let one_minus = Vec4::ONE - alpha;
+    let wa = Vec4::select(near, one_minus, eberly_weight4(one_minus, xm1));
+    let wb = Vec4::select(near, alpha, eberly_weight4(alpha, xm1));
+    // Near lanes take nlerp's form exactly; the others slerp's weighted sum.
+    let lerped = SoaQuat {
+        x: Vec4::select(near, a.x + (b.x - a.x) * alpha, a.x * wa + b.x * wb),
+        y: Vec4::select(near, a.y + (b.y - a.y) * alpha, a.y * wa + b.y * wb),
+        z: Vec4::select(near, a.z + (b.z - a.z) * alpha, a.z * wa + b.z * wb),
+        w: Vec4::select(near, a.w + (b.w - a.w) * alpha, a.w * wa + b.w * wb),
+    };
+    let len2 = lerped.dot(&lerped);
+    // nlerp divides by the length; slerp takes one Newton step of 1/|q|.
+    let factor = Vec4::select(
+        near,
+        Vec4::ONE / sqrt4(len2),
+        Vec4::splat(1.5) - Vec4::splat(0.5) * len2,
+    );
+    lerped.scaled(factor)
+}
+
+/// Trigonometric slerp, lane by lane (keys more than 90° apart: rare in sampled motion).
+#[cold]
+fn trigonometric_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
+    let mut out = *a;
+    for i in 0..LANES {
+        out.set_lane(i, slerp_shortest(a.lane(i), b.lane(i), alpha[i]));
+    }
+    out
+}
+
+#[inline(always)]
+fn vec3_channel(
+    channel: &Channel,
+    k0: &[Vec4],
+    k1: &[Vec4],
+    alpha: Vec4,
+    constant: &SoaVec3,
+) -> SoaVec3 {
+    if channel.offset == CONSTANT {
+        *constant
+    } else {
+        let a = load_vec3(k0, channel.offset);
+        a.lerp(&load_vec3(k1, channel.offset), alpha * channel.lerp_lanes)
+    }
+}
+
+/// The SoA sampling kernel: `output` must hold at least `clip.group_count()` groups (the
+/// job checks). Allocates nothing.
+pub fn sample_soa(clip: &SoaClip, cursor: &mut SoaCursor, time: f32, output: &mut [SoaTransform]) {
+    let at = clip.locate(time, cursor);
+    let stride = clip.stride;
+    let k0 = &clip.keys[at.s0 * stride..(at.s0 + 1) * stride];
+    let k1 = &clip.keys[at.s1 * stride..(at.s1 + 1) * stride];
+    let alpha = Vec4::splat(at.alpha);
+    let groups = clip
+        .groups
+        .iter()
+        .zip(&clip.constant)
+        .zip(output.iter_mut());
+    for (g, ((layout, constant), out)) in groups.enumerate() {
+        let r = &layout.rotation;
+        out.rotation = if r.offset == CONSTANT {
+            constant.rotation
+        } else {
+            let (a, b) = (load_quat(k0, r.offset), load_quat(k1, r.offset));
+            let alpha = alpha * r.lerp_lanes;
+            match clip.path(at.s0, g) {
+                RotationPath::Nlerp => nlerp4(&a, &b, alpha),
+                RotationPath::Polynomial => polynomial_slerp4(&a, &b, alpha),
+                RotationPath::Trigonometric => trigonometric_slerp4(&a, &b, alpha),
+            }
+        };
+        out.translation = vec3_channel(&layout.translation, k0, k1, alpha, &constant.translation);
+        out.scale = vec3_channel(&layout.scale, k0, k1, alpha, &constant.scale);
+    }
+}
+
+/// The scalar reference of [`sample_soa`]: the same samples and fraction, joint by joint,
+/// with [`slerp_shortest`] and `Vec3` lerp, into an AoS pose of `clip.joint_count()` joints.
+pub fn sample_soa_reference(
+    clip: &SoaClip,
+    cursor: &mut SoaCursor,
+    time: f32,
+    output: &mut [Transform],
+) -> Result<(), JobError> {
+    if !time.is_finite() {
+        return Err(JobError::Invalid {
+            what: "SoA sampling time",
+            reason: format!("{time} is not finite"),
+        });
+    }
+    check_len("SoA reference output", clip.joint_count(), output.len())?;
+    let at = clip.locate(time, cursor);
+    let stride = clip.stride;
+    let key =
+        |s: usize, offset: u32, c: usize, i: usize| clip.keys[s * stride + offset as usize + c][i];
+    for (j, out) in output.iter_mut().enumerate().take(clip.joint_count()) {
+        let (g, i) = (j / LANES, j % LANES);
+        let (layout, constant) = (&clip.groups[g], clip.constant[g].lane(i));
+        let r = &layout.rotation;
+        out.rotation = if r.offset == CONSTANT {
+            constant.rotation
+        } else {
+            let q = |s| {
+                glam::Quat::from_xyzw(
+                    key(s, r.offset, 0, i),
+                    key(s, r.offset, 1, i),
+                    key(s, r.offset, 2, i),
+                    key(s, r.offset, 3, i),
+                )
+            };
+            let alpha = at.alpha * r.lerp_lanes[i];
+            slerp_shortest(q(at.s0), q(at.s1), alpha)
+        };
+        let v3 = |ch: &Channel, fallback: glam::Vec3| {
+            if ch.offset == CONSTANT {
+                fallback
+            } else {
+                let v = |s| {
+                    glam::Vec3::new(
+                        key(s, ch.offset, 0, i),
+                        key(s, ch.offset, 1, i),
+                        key(s, ch.offset, 2, i),
+                    )
+                };
+                let (a, b) = (v(at.s0), v(at.s1));
+                a + (b - a) * (at.alpha * ch.lerp_lanes[i])
+            }
+        };
+        out.translation = v3(&layout.translation, constant.translation);
+        out.scale = v3(&layout.scale, constant.scale);
+    }
+    Ok(())
+}

@@ -1,0 +1,357 @@
+//! SoA kernels against their scalar references, on random clips and poses.
+
+use super::*;
+use crate::blend::lerp_poses;
+use crate::clip::{Clip, Interpolation, Track};
+use crate::local_to_model::local_to_model;
+use crate::sampling::{SamplingContext, SamplingJob};
+use crate::skeleton::{JointDef, Skeleton};
+use crate::transform::Transform;
+use glam::{Mat4, Quat, Vec3};
+use proptest::prelude::*;
+
+/// Largest `|a − b| / max(1, |b|)` over matching components.
+pub(crate) fn rel_err(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs() / y.abs().max(1.0))
+        .fold(0.0, f32::max)
+}
+
+/// Largest per-matrix relative error: `max |aᵢⱼ − bᵢⱼ| / max(1, max |bᵢⱼ|)`.
+pub(crate) fn mat_err(a: &[Mat4], b: &[Mat4]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| {
+            let (x, y) = (x.to_cols_array(), y.to_cols_array());
+            let scale = y.iter().fold(1.0f32, |m, v| m.max(v.abs()));
+            x.iter()
+                .zip(&y)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f32::max)
+                / scale
+        })
+        .fold(0.0, f32::max)
+}
+
+/// Deterministic pseudo-random numbers in [0, 1).
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f32 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 40) as f32) / (1u64 << 24) as f32
+    }
+    fn quat(&mut self) -> Quat {
+        let axis = Vec3::new(self.next() - 0.5, self.next() - 0.5, self.next() - 0.5);
+        Quat::from_axis_angle(axis.normalize_or(Vec3::X), self.next() * 6.2)
+    }
+}
+
+/// A random tree of `n` joints (parents before children).
+fn skeleton(n: usize, rng: &mut Lcg) -> Skeleton {
+    let joints = (0..n)
+        .map(|i| JointDef {
+            name: format!("j{i}"),
+            parent: (i > 0).then(|| (rng.next() * i as f32) as usize),
+            rest: Transform {
+                translation: Vec3::new(rng.next(), 1.0, rng.next() - 0.5),
+                rotation: rng.quat(),
+                scale: Vec3::ONE,
+            },
+        })
+        .collect::<Vec<_>>();
+    Skeleton::new(&joints).unwrap().0
+}
+
+/// A clip on some joints with random key times, spreads and interpolations.
+fn clip(joints: usize, rng: &mut Lcg, spread: f32) -> Clip {
+    let interp = |rng: &mut Lcg| match (rng.next() * 10.0) as u32 {
+        0 => Interpolation::Step,
+        1 => Interpolation::CubicSpline,
+        _ => Interpolation::Linear,
+    };
+    let times = |rng: &mut Lcg| {
+        let k = 1 + (rng.next() * 12.0) as usize;
+        let mut t = 0.0;
+        (0..k)
+            .map(|_| {
+                t += 0.01 + rng.next() * 0.2;
+                t
+            })
+            .collect::<Vec<f32>>()
+    };
+    let mut rotations = Vec::new();
+    let mut translations = Vec::new();
+    let mut scales = Vec::new();
+    for j in 0..joints as u32 {
+        if rng.next() < 0.8 {
+            let (times, interpolation) = (times(rng), interp(rng));
+            let base = rng.quat();
+            let mut vals: Vec<Quat> = times
+                .iter()
+                .map(|_| (base * Quat::from_rotation_z((rng.next() - 0.5) * spread)).normalize())
+                .collect();
+            if interpolation == Interpolation::CubicSpline {
+                vals = vals
+                    .iter()
+                    .flat_map(|&q| {
+                        [
+                            Quat::from_xyzw(0.0, 0.0, 0.0, 0.0),
+                            q,
+                            Quat::from_xyzw(0.01, 0.0, 0.0, 0.0),
+                        ]
+                    })
+                    .collect();
+            }
+            rotations.push(Track::new("r", j, interpolation, times, vals, 1).unwrap());
+        }
+        if rng.next() < 0.4 {
+            let (times, interpolation) = (times(rng), interp(rng));
+            let per = if interpolation == Interpolation::CubicSpline {
+                3
+            } else {
+                1
+            };
+            let vals = (0..times.len() * per)
+                .map(|_| Vec3::new(rng.next(), rng.next(), rng.next()) * 2.0)
+                .collect();
+            translations.push(Track::new("t", j, interpolation, times, vals, 1).unwrap());
+        }
+        if rng.next() < 0.2 {
+            let times = times(rng);
+            let vals = times
+                .iter()
+                .map(|_| Vec3::splat(0.5 + rng.next()))
+                .collect();
+            scales.push(Track::new("s", j, Interpolation::Linear, times, vals, 1).unwrap());
+        }
+    }
+    Clip::new("random", translations, rotations, scales, Vec::new())
+}
+
+fn pose_values(p: &[Transform]) -> Vec<f32> {
+    p.iter()
+        .flat_map(|t| {
+            let q = if t.rotation.w < 0.0 {
+                -t.rotation
+            } else {
+                t.rotation
+            };
+            t.translation
+                .to_array()
+                .into_iter()
+                .chain(q.to_array())
+                .chain(t.scale.to_array())
+        })
+        .collect()
+}
+
+/// Kernel vs the lane-by-lane reference on the same SoaClip, and local-to-model of both.
+fn check_clip(seed: u64, joints: usize, spread: f32) {
+    let mut rng = Lcg(seed);
+    let skel = skeleton(joints, &mut rng);
+    let clip = clip(joints, &mut rng, spread);
+    let soa = SoaClip::from_clip(&clip, &skel).unwrap();
+    let mut out = vec![SoaTransform::IDENTITY; soa.group_count()];
+    let mut aos = vec![Transform::IDENTITY; joints];
+    let mut reference = vec![Transform::IDENTITY; joints];
+    let (mut c1, mut c2) = (SoaCursor::default(), SoaCursor::default());
+    let mut fast_model = vec![Mat4::IDENTITY; joints];
+    let mut ref_model = vec![Mat4::IDENTITY; joints];
+    for step in 0..120 {
+        // Forward steps, then random seeks, and times past both ends.
+        let t = if step < 60 {
+            step as f32 / 50.0 * clip.duration - 0.05
+        } else {
+            rng.next() * (clip.duration + 0.2) - 0.1
+        };
+        sample_soa(&soa, &mut c1, t, &mut out);
+        sample_soa_reference(&soa, &mut c2, t, &mut reference).unwrap();
+        from_soa(&out, &mut aos);
+        let e = rel_err(&pose_values(&aos), &pose_values(&reference));
+        assert!(e <= 1e-6, "seed {seed} t {t}: pose error {e:e}");
+        soa_local_to_model(skel.parents(), &out, Mat4::IDENTITY, &mut fast_model);
+        local_to_model(skel.parents(), &reference, Mat4::IDENTITY, &mut ref_model);
+        // Poses agree within 2e-7; random trees up to 22 deep with compounding scales
+        // (0.5–1.5 per joint) amplify that rounding along the chain, hence 2.5e-6 here. On
+        // real skeletons (`marionette-gltf/tests/soa_fidelity.rs`) it is under 1e-6.
+        let e = mat_err(&fast_model, &ref_model);
+        assert!(e <= 2.5e-6, "seed {seed} t {t}: model error {e:e}");
+    }
+}
+
+/// SoaClip sampling vs the source clip's scalar sampling (exact for STEP/LINEAR).
+fn check_against_source(seed: u64, joints: usize) {
+    let mut rng = Lcg(seed);
+    let skel = skeleton(joints, &mut rng);
+    let mut clip = clip(joints, &mut rng, 1.0);
+    for t in &mut clip.rotations {
+        if t.interpolation == Interpolation::CubicSpline {
+            t.interpolation = Interpolation::Linear;
+            t.values = t.values.chunks(3).map(|c| c[1]).collect();
+        }
+    }
+    for t in &mut clip.translations {
+        if t.interpolation == Interpolation::CubicSpline {
+            t.interpolation = Interpolation::Linear;
+            t.values = t.values.chunks(3).map(|c| c[1]).collect();
+        }
+    }
+    let soa = SoaClip::from_clip(&clip, &skel).unwrap();
+    let mut out = vec![SoaTransform::IDENTITY; soa.group_count()];
+    let mut cursor = SoaCursor::default();
+    let mut context = SamplingContext::new(&clip);
+    let mut scalar = skel.rest_pose().to_vec();
+    let (mut fast_model, mut ref_model) =
+        (vec![Mat4::IDENTITY; joints], vec![Mat4::IDENTITY; joints]);
+    for step in 0..200 {
+        let t = step as f32 / 199.0 * (clip.duration + 0.1) - 0.05;
+        sample_soa(&soa, &mut cursor, t, &mut out);
+        SamplingJob {
+            clip: &clip,
+            context: &mut context,
+            time: t,
+            local: &mut scalar,
+            weights: &mut [],
+            weight_offsets: &[],
+        }
+        .run()
+        .unwrap();
+        soa_local_to_model(skel.parents(), &out, Mat4::IDENTITY, &mut fast_model);
+        local_to_model(skel.parents(), &scalar, Mat4::IDENTITY, &mut ref_model);
+        let e = mat_err(&fast_model, &ref_model);
+        // Two f32 evaluations of one curve (the source's key intervals vs the union's
+        // sub-intervals) along chains up to 18 joints deep: rounding, not method, at 5e-6.
+        assert!(e <= 5e-6, "seed {seed} t {t}: model error vs source {e:e}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+    #[test]
+    fn kernel_matches_reference(seed in any::<u64>(), joints in 1usize..23, spread in 0.0f32..3.0) {
+        check_clip(seed, joints, spread);
+    }
+
+    #[test]
+    fn soa_clip_reproduces_linear_and_step_source(seed in any::<u64>(), joints in 1usize..19) {
+        check_against_source(seed, joints);
+    }
+
+    #[test]
+    fn soa_blend_matches_lerp_poses(seed in any::<u64>(), joints in 1usize..19, w in 0.0f32..=1.0) {
+        let mut rng = Lcg(seed);
+        let pose = |rng: &mut Lcg| -> Vec<Transform> {
+            (0..joints)
+                .map(|_| Transform {
+                    translation: Vec3::new(rng.next(), rng.next(), rng.next()),
+                    rotation: rng.quat(),
+                    scale: Vec3::splat(0.5 + rng.next()),
+                })
+                .collect()
+        };
+        let (a, b) = (pose(&mut rng), pose(&mut rng));
+        let mut expected = a.clone();
+        lerp_poses(&a, &b, w, &mut expected).unwrap();
+        let (mut sa, mut sb) = (vec![SoaTransform::IDENTITY; group_count(joints)], vec![SoaTransform::IDENTITY; group_count(joints)]);
+        to_soa(&a, &mut sa);
+        to_soa(&b, &mut sb);
+        let mut so = sa.clone();
+        lerp_soa_poses(&sa, &sb, w, &mut so).unwrap();
+        let mut got = a.clone();
+        from_soa(&so, &mut got);
+        let e = rel_err(&pose_values(&got), &pose_values(&expected));
+        prop_assert!(e <= 1e-6, "blend error {e:e}");
+    }
+}
+
+#[test]
+fn seeking_walks_at_most_a_few_samples() {
+    // A long clip with irregular keys: every seek must land in the right interval.
+    let mut rng = Lcg(7);
+    let skel = skeleton(3, &mut rng);
+    let mut t = 0.0;
+    let times: Vec<f32> = (0..5000)
+        .map(|_| {
+            t += 0.001 + rng.next() * 0.05;
+            t
+        })
+        .collect();
+    let vals = times.iter().map(|_| rng.quat()).collect();
+    let clip = Clip::new(
+        "long",
+        Vec::new(),
+        vec![Track::new("r", 1, Interpolation::Linear, times.clone(), vals, 1).unwrap()],
+        Vec::new(),
+        Vec::new(),
+    );
+    let soa = SoaClip::from_clip(&clip, &skel).unwrap();
+    let mut cursor = SoaCursor::default();
+    for _ in 0..2000 {
+        let t = rng.next() * clip.duration;
+        let at = soa.locate(t, &mut cursor);
+        let st = soa.sample_times();
+        let inside = st[at.s0] <= t && t < st[at.s1];
+        let clamped = at.s0 == at.s1 && (t <= st[0] || t >= st[st.len() - 1]);
+        assert!(inside || clamped, "t {t}: {at:?}");
+    }
+}
+
+#[test]
+fn bad_input_is_a_typed_error() {
+    let mut rng = Lcg(3);
+    let skel = skeleton(2, &mut rng);
+    let clip = clip(5, &mut rng, 1.0);
+    assert!(matches!(
+        SoaClip::from_clip(&clip, &skel),
+        Err(SoaClipError::JointOutOfRange { .. })
+    ));
+    let clip = self::clip(2, &mut rng, 1.0);
+    let soa = SoaClip::from_clip(&clip, &skel).unwrap();
+    let mut out = vec![];
+    let mut cursor = SoaCursor::default();
+    let job = SoaSamplingJob {
+        clip: &soa,
+        cursor: &mut cursor,
+        time: 0.0,
+        output: &mut out,
+    };
+    assert!(job.validate().is_err());
+    let mut out = vec![SoaTransform::IDENTITY; 1];
+    let job = SoaSamplingJob {
+        clip: &soa,
+        cursor: &mut cursor,
+        time: f32::NAN,
+        output: &mut out,
+    };
+    assert!(job.validate().is_err());
+    assert!(lerp_soa_poses(&out.clone(), &out.clone(), 1.5, &mut out).is_err());
+}
+
+#[test]
+fn local_to_model_matches_scalar_on_identical_poses() {
+    let mut rng = Lcg(11);
+    for joints in [1usize, 4, 7, 22, 67] {
+        let skel = skeleton(joints, &mut rng);
+        let pose: Vec<Transform> = (0..joints)
+            .map(|_| Transform {
+                translation: Vec3::new(rng.next(), rng.next(), rng.next()) * 2.0 - 1.0,
+                rotation: rng.quat(),
+                scale: Vec3::new(0.5 + rng.next(), 0.5 + rng.next(), 0.5 + rng.next()),
+            })
+            .collect();
+        let mut soa = vec![SoaTransform::IDENTITY; group_count(joints)];
+        to_soa(&pose, &mut soa);
+        let root = Mat4::from_rotation_x(0.3) * Mat4::from_translation(Vec3::new(1.0, 2.0, 3.0));
+        let (mut fast, mut reference) =
+            (vec![Mat4::IDENTITY; joints], vec![Mat4::IDENTITY; joints]);
+        soa_local_to_model(skel.parents(), &soa, root, &mut fast);
+        local_to_model(skel.parents(), &pose, root, &mut reference);
+        let e = mat_err(&fast, &reference);
+        eprintln!("{joints} joints: {e:e}");
+        assert!(e <= 1e-6, "{joints} joints: {e:e}");
+    }
+}
