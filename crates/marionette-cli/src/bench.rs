@@ -1,5 +1,10 @@
 //! `marionette bench`: the runtime's stages timed on the user's own asset.
 //!
+//! Every stage is timed on the SIMD runtime path (`ns_per_character`: the clip laid out as a
+//! `SoaClip`, SoA sampling, blending and local-to-model, affine palette products) and on the
+//! scalar reference path (`scalar_ns_per_character`: `SamplingJob` on the source clip,
+//! `lerp_poses`, `local_to_model`, `Skin::skinning_matrices`).
+//!
 //! Stage definitions (per character, one thread):
 //! - `sample_forward`: one clip sampled with its time advanced 1/60 s per call, looping;
 //! - `sample_random`: sampled at a time from a fixed pseudo-random sequence per call;
@@ -19,6 +24,9 @@ use marionette_core::blend::lerp_poses;
 use marionette_core::crowd::Crowd;
 use marionette_core::local_to_model::local_to_model;
 use marionette_core::skin::skin_vertices;
+use marionette_core::soa::{
+    lerp_soa_poses, sample_soa, soa_local_to_model, AffinePalette, SoaClip, SoaCursor, SoaTransform,
+};
 use marionette_core::{SamplingContext, SamplingJob};
 use serde::Serialize;
 use std::hint::black_box;
@@ -71,6 +79,10 @@ struct Report {
     skin_joints: usize,
     vertices: usize,
     ns_per_character: Stages,
+    scalar_ns_per_character: Stages,
+    /// Bytes of the runtime clip (`SoaClip`) and its per-sample key bytes.
+    clip_bytes: usize,
+    bytes_per_sample: usize,
     crowd: Vec<CrowdRow>,
 }
 
@@ -237,6 +249,57 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             });
         }
     }
+    // The SIMD runtime path on the same clips and poses.
+    let soa_of = |clip| SoaClip::from_clip(clip, &model.skeleton).map_err(|e| e.to_string());
+    let (soa_a, soa_b) = (soa_of(a)?, soa_of(b)?);
+    let groups = soa_a.group_count();
+    let mut pose = vec![SoaTransform::IDENTITY; groups];
+    let mut cursor = SoaCursor::default();
+    let mut t = 0.0f32;
+    let soa_forward = median_ns(|| {
+        t += 1.0 / 60.0;
+        if t > a.duration {
+            t -= a.duration;
+        }
+        sample_soa(&soa_a, &mut cursor, black_box(t), &mut pose);
+    });
+    let mut seed = 0x9E37_79B9u32;
+    let soa_random = median_ns(|| {
+        seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        let time = (seed >> 8) as f32 / (1u32 << 24) as f32 * a.duration;
+        sample_soa(&soa_a, &mut cursor, time, &mut pose);
+    });
+    let mut soa_pose_b = pose.clone();
+    sample_soa(
+        &soa_b,
+        &mut SoaCursor::default(),
+        b.duration * 0.5,
+        &mut soa_pose_b,
+    );
+    let mut soa_blended = pose.clone();
+    let soa_blend2 = median_ns(|| {
+        lerp_soa_poses(black_box(&pose), &soa_pose_b, 0.3, &mut soa_blended).expect("sizes");
+    });
+    let soa_l2m = median_ns(|| {
+        soa_local_to_model(
+            model.skeleton.parents(),
+            black_box(&soa_blended),
+            Mat4::IDENTITY,
+            &mut model_mats,
+        );
+    });
+    let mut soa_palette_ns = 0.0;
+    if let Some(skin) = model.skins.first() {
+        let mut palette = vec![Mat4::IDENTITY; skin.joints.len()];
+        let affine = AffinePalette::new(skin);
+        soa_palette_ns = median_ns(|| {
+            match &affine {
+                Ok(job) => job.run(black_box(&model_mats), &mut palette),
+                Err(_) => skin.skinning_matrices(black_box(&model_mats), &mut palette),
+            }
+            .expect("sizes");
+        });
+    }
     let mut crowd_rows = Vec::new();
     if !model.skins.is_empty() {
         for &threads in &args.threads {
@@ -278,6 +341,14 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         skin_joints,
         vertices,
         ns_per_character: Stages {
+            sample_forward: soa_forward,
+            sample_random: soa_random,
+            blend2: soa_blend2,
+            local_to_model: soa_l2m,
+            skinning_matrices: soa_palette_ns,
+            skin_vertices: skin_ns,
+        },
+        scalar_ns_per_character: Stages {
             sample_forward,
             sample_random,
             blend2,
@@ -285,6 +356,8 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             skinning_matrices,
             skin_vertices: skin_ns,
         },
+        clip_bytes: soa_a.size_bytes(),
+        bytes_per_sample: soa_a.bytes_per_sample(),
         crowd: crowd_rows,
     };
     if args.json {
@@ -294,10 +367,14 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         );
         return Ok(());
     }
-    let s = &report.ns_per_character;
+    let (s, r) = (&report.ns_per_character, &report.scalar_ns_per_character);
     println!(
         "{} — clip '{}' blended with '{}': {} joints, {} skin joints, {} skinned vertices",
         report.file, report.clip, report.blend_with, joints, skin_joints, vertices
+    );
+    println!(
+        "  runtime clip: {} bytes, {} bytes per sample",
+        report.clip_bytes, report.bytes_per_sample
     );
     let per = |ns: f64, n: usize| {
         if n > 0 {
@@ -307,15 +384,42 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         }
     };
     let rows = [
-        ("sample, forward 60 Hz", s.sample_forward, joints),
-        ("sample, random seek", s.sample_random, joints),
-        ("blend 2 poses", s.blend2, joints),
-        ("local-to-model", s.local_to_model, joints),
-        ("skinning matrices", s.skinning_matrices, skin_joints),
-        ("skin vertices (p + n)", s.skin_vertices, vertices),
+        (
+            "sample, forward 60 Hz",
+            s.sample_forward,
+            r.sample_forward,
+            joints,
+        ),
+        (
+            "sample, random seek",
+            s.sample_random,
+            r.sample_random,
+            joints,
+        ),
+        ("blend 2 poses", s.blend2, r.blend2, joints),
+        ("local-to-model", s.local_to_model, r.local_to_model, joints),
+        (
+            "skinning matrices",
+            s.skinning_matrices,
+            r.skinning_matrices,
+            skin_joints,
+        ),
+        (
+            "skin vertices (p + n)",
+            s.skin_vertices,
+            r.skin_vertices,
+            vertices,
+        ),
     ];
-    for (label, ns, n) in rows {
-        println!("  {label:<22} {ns:>10.0} ns  {}", per(ns, n));
+    println!(
+        "  {:<22} {:>10}     {:<17} {:>10}",
+        "stage", "SIMD", "", "scalar"
+    );
+    for (label, ns, scalar, n) in rows {
+        println!(
+            "  {label:<22} {ns:>10.0} ns  {}  {scalar:>10.0} ns",
+            per(ns, n)
+        );
     }
     for r in &report.crowd {
         println!(

@@ -5,41 +5,46 @@
 //! clips advance as one sync group: with blend weight `w` the cycle lasts
 //! `(1 − w)·d_A + w·d_B` and each clip is sampled at `u·d`, so feet stay in phase.
 //!
-//! All per-character state lives in flat arrays (key cursors, phase, weight, palettes), one
+//! The clips are laid out once as [`SoaClip`]s and every stage runs on SoA poses (four joints
+//! per SIMD instruction; see [`crate::soa`]). All per-character state lives in flat arrays
+//! (one 4-byte cursor per clip, phase, weight, palettes), one
 //! scratch set per worker chunk is allocated up front, and [`Crowd::update`] allocates
 //! nothing. Work is split across rayon's current pool (`ThreadPool::install` picks the
 //! thread count).
 
-use crate::blend::lerp_poses;
-use crate::local_to_model::{local_to_model, JobError};
+use crate::local_to_model::JobError;
 use crate::model::Model;
-use crate::sampling::{sample_clip, SamplingContext, SamplingJob};
-use crate::transform::Transform;
+use crate::soa::{
+    affine_palette_kernel, inverse_binds_are_affine, lerp_soa_kernel, sample_soa,
+    soa_local_to_model, SoaClip, SoaCursor, SoaTransform,
+};
 use glam::Mat4;
 use rayon::prelude::*;
 
 /// Per-chunk scratch: one character's intermediate poses.
 struct Worker {
-    local_a: Vec<Transform>,
-    local_b: Vec<Transform>,
-    blended: Vec<Transform>,
+    pose_a: Vec<SoaTransform>,
+    pose_b: Vec<SoaTransform>,
+    blended: Vec<SoaTransform>,
     model: Vec<Mat4>,
-    weights: Vec<f32>,
 }
 
 /// A crowd of characters of one model, each blending the same two clips with its own
 /// phase, blend weight and key cursors.
+///
+/// Per character it keeps 16 bytes of state (two 4-byte [`SoaCursor`]s, phase, weight)
+/// besides its palette; the clips are [`SoaClip`]s shared by all.
 pub struct Crowd {
-    clip_a: usize,
-    clip_b: usize,
+    clip_a: SoaClip,
+    clip_b: SoaClip,
     skin: usize,
     characters: usize,
-    tracks_a: usize,
-    tracks_b: usize,
     palette_len: usize,
     chunk: usize,
-    cursors_a: Vec<u32>,
-    cursors_b: Vec<u32>,
+    /// 4×4 palette products where some inverse bind matrix is not affine.
+    general_palette: bool,
+    cursors_a: Vec<SoaCursor>,
+    cursors_b: Vec<SoaCursor>,
     /// Normalized time `u ∈ [0, 1)` per character.
     phase: Vec<f32>,
     /// Weight of clip B per character, in `[0, 1]`.
@@ -85,29 +90,20 @@ impl Crowd {
         if a.duration <= 0.0 || b.duration <= 0.0 {
             return Err(invalid("clips must have a positive duration".into()));
         }
-        // Validate sampling once for each clip; the kernel then runs unchecked.
-        let mut buffers = model.pose_buffers();
-        for clip in [a, b] {
-            SamplingJob {
-                clip,
-                context: &mut SamplingContext::new(clip),
-                time: 0.0,
-                local: &mut buffers.local,
-                weights: &mut buffers.weights,
-                weight_offsets: model.weight_offsets(),
-            }
-            .validate()?;
-        }
+        // The runtime format of both clips (the kernels then need no further checks).
+        let soa =
+            |clip| SoaClip::from_clip(clip, &model.skeleton).map_err(|e| invalid(e.to_string()));
+        let (clip_a_soa, clip_b_soa) = (soa(a)?, soa(b)?);
         let n = model.skeleton.joint_count();
+        let groups = clip_a_soa.group_count();
         let chunks = chunks.clamp(1, characters.max(1));
         let chunk = characters.div_ceil(chunks).max(1);
         let workers = (0..characters.div_ceil(chunk))
             .map(|_| Worker {
-                local_a: model.rest_local().to_vec(),
-                local_b: model.rest_local().to_vec(),
-                blended: model.rest_local().to_vec(),
+                pose_a: vec![SoaTransform::IDENTITY; groups],
+                pose_b: vec![SoaTransform::IDENTITY; groups],
+                blended: vec![SoaTransform::IDENTITY; groups],
                 model: vec![Mat4::IDENTITY; n],
-                weights: model.rest_weights().to_vec(),
             })
             .collect();
         // Golden-ratio spread: phases and weights that differ per character.
@@ -118,16 +114,15 @@ impl Crowd {
             .map(|i| (i as f32 * 0.381_966 + 0.25).fract())
             .collect();
         Ok(Crowd {
-            clip_a,
-            clip_b,
+            clip_a: clip_a_soa,
+            clip_b: clip_b_soa,
             skin,
             characters,
-            tracks_a: a.track_count(),
-            tracks_b: b.track_count(),
             palette_len,
             chunk,
-            cursors_a: vec![0; characters * a.track_count()],
-            cursors_b: vec![0; characters * b.track_count()],
+            general_palette: !inverse_binds_are_affine(skin_data),
+            cursors_a: vec![SoaCursor::default(); characters],
+            cursors_b: vec![SoaCursor::default(); characters],
             phase,
             weight,
             palettes: vec![Mat4::IDENTITY; characters * palette_len],
@@ -168,49 +163,37 @@ impl Crowd {
     /// Advances every character by `dt_secs` and computes its palette. Allocates nothing.
     /// `model` must be the model the crowd was made for.
     pub fn update(&mut self, model: &Model, dt_secs: f32) {
-        let (clip_a, clip_b) = (&model.clips[self.clip_a], &model.clips[self.clip_b]);
+        let (clip_a, clip_b) = (&self.clip_a, &self.clip_b);
         let skin = &model.skins[self.skin];
-        let (da, db) = (clip_a.duration, clip_b.duration);
-        let c = self.chunk;
+        let (da, db) = (clip_a.duration(), clip_b.duration());
+        let (c, palette_len, general) = (self.chunk, self.palette_len, self.general_palette);
+        let parents = model.skeleton.parents();
         self.workers
             .par_iter_mut()
-            .zip(self.cursors_a.par_chunks_mut(c * self.tracks_a))
-            .zip(self.cursors_b.par_chunks_mut(c * self.tracks_b))
+            .zip(self.cursors_a.par_chunks_mut(c))
+            .zip(self.cursors_b.par_chunks_mut(c))
             .zip(self.phase.par_chunks_mut(c))
             .zip(self.weight.par_chunks(c))
-            .zip(self.palettes.par_chunks_mut(c * self.palette_len))
+            .zip(self.palettes.par_chunks_mut(c * palette_len))
             .for_each(|(((((w, ca), cb), phase), weight), palettes)| {
-                for (k, u) in phase.iter_mut().enumerate() {
-                    let wb = weight[k];
+                let characters = phase.iter_mut().zip(weight).zip(ca).zip(cb);
+                for (k, (((u, &wb), ca), cb)) in characters.enumerate() {
                     let cycle = (1.0 - wb) * da + wb * db;
                     *u = (*u + dt_secs / cycle).rem_euclid(1.0);
-                    sample_clip(
-                        clip_a,
-                        &mut ca[k * self.tracks_a..(k + 1) * self.tracks_a],
-                        *u * da,
-                        &mut w.local_a,
-                        &mut w.weights,
-                        model.weight_offsets(),
-                    );
-                    sample_clip(
-                        clip_b,
-                        &mut cb[k * self.tracks_b..(k + 1) * self.tracks_b],
-                        *u * db,
-                        &mut w.local_b,
-                        &mut w.weights,
-                        model.weight_offsets(),
-                    );
-                    // Sizes were checked in `new`; the weight is in [0, 1].
-                    let _ = lerp_poses(&w.local_a, &w.local_b, wb, &mut w.blended);
-                    local_to_model(
-                        model.skeleton.parents(),
-                        &w.blended,
-                        Mat4::IDENTITY,
-                        &mut w.model,
-                    );
-                    let out = &mut palettes[k * self.palette_len..(k + 1) * self.palette_len];
-                    for ((o, &j), ibm) in out.iter_mut().zip(&skin.joints).zip(&skin.inverse_bind) {
-                        *o = w.model[j as usize] * *ibm;
+                    sample_soa(clip_a, ca, *u * da, &mut w.pose_a);
+                    sample_soa(clip_b, cb, *u * db, &mut w.pose_b);
+                    // The weight is in [0, 1] (set_phase_and_weight clamps).
+                    lerp_soa_kernel(&w.pose_a, &w.pose_b, wb, &mut w.blended);
+                    soa_local_to_model(parents, &w.blended, Mat4::IDENTITY, &mut w.model);
+                    let out = &mut palettes[k * palette_len..(k + 1) * palette_len];
+                    if general {
+                        for ((o, &j), ibm) in
+                            out.iter_mut().zip(&skin.joints).zip(&skin.inverse_bind)
+                        {
+                            *o = w.model[j as usize] * *ibm;
+                        }
+                    } else {
+                        affine_palette_kernel(&skin.joints, &skin.inverse_bind, &w.model, out);
                     }
                 }
             });

@@ -6,14 +6,18 @@
 //! cargo build --release -p marionette-gltf --example stage_counts
 //! valgrind --tool=cachegrind --cache-sim=yes target/release/examples/stage_counts sample 1000
 //! ```
-//! Stages: `sample`, `blend2`, `local_to_model`, `palette`, `skin`, `crowd` (one frame of
-//! a 1,000-character crowd on the calling thread).
+//! Stages: `sample`, `blend2`, `local_to_model`, `palette`, `skin` (scalar path),
+//! `soa_sample`, `soa_blend2`, `soa_local_to_model`, `soa_palette` (SIMD path), `crowd` (one
+//! frame of a 1,000-character crowd on the calling thread).
 
 use glam::{Mat4, Vec3};
 use marionette_core::blend::lerp_poses;
 use marionette_core::crowd::Crowd;
 use marionette_core::local_to_model::local_to_model;
 use marionette_core::skin::skin_vertices;
+use marionette_core::soa::{
+    lerp_soa_poses, sample_soa, soa_local_to_model, AffinePalette, SoaClip, SoaCursor, SoaTransform,
+};
 use marionette_core::{SamplingContext, SamplingJob};
 use std::hint::black_box;
 
@@ -53,6 +57,14 @@ fn main() {
         vec![Vec3::ZERO; prim.positions.len()],
         vec![Vec3::ZERO; prim.positions.len()],
     );
+    let soa = SoaClip::from_clip(clip, &model.skeleton).unwrap();
+    let affine = AffinePalette::new(&model.skins[0]).unwrap();
+    let mut soa_pose = vec![SoaTransform::IDENTITY; soa.group_count()];
+    let mut soa_other = soa_pose.clone();
+    let mut cursor = SoaCursor::default();
+    sample_soa(&soa, &mut cursor, clip.duration * 0.5, &mut soa_other);
+    let mut soa_blended = soa_pose.clone();
+    let mut soa_t = 0.0f32;
     let mut crowd = (stage == "crowd").then(|| Crowd::new(model, 0, 0, 0, 1000, 1).unwrap());
     for _ in 0..n {
         match stage.as_str() {
@@ -76,9 +88,31 @@ fn main() {
                 Some(&mut nrm),
             )
             .unwrap(),
+            "soa_sample" => {
+                soa_t = (soa_t + 1.0 / 60.0) % clip.duration;
+                sample_soa(&soa, &mut cursor, black_box(soa_t), &mut soa_pose);
+            }
+            "soa_blend2" => {
+                lerp_soa_poses(black_box(&soa_pose), &soa_other, 0.3, &mut soa_blended).unwrap()
+            }
+            "soa_local_to_model" => soa_local_to_model(
+                model.skeleton.parents(),
+                black_box(&soa_other),
+                Mat4::IDENTITY,
+                &mut mats,
+            ),
+            "soa_palette" => affine.run(black_box(&mats), &mut palette).unwrap(),
             "crowd" => crowd.as_mut().unwrap().update(model, 1.0 / 60.0),
             other => panic!("unknown stage {other}"),
         }
     }
-    black_box((&blended, &mats, &palette, &pos, &nrm));
+    black_box((
+        &blended,
+        &mats,
+        &palette,
+        &pos,
+        &nrm,
+        &soa_pose,
+        &soa_blended,
+    ));
 }

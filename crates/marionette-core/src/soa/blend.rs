@@ -1,7 +1,7 @@
 //! Two-pose blending on SoA poses: [`crate::blend::lerp_poses`], four joints per instruction.
 
 use super::pose::{SoaQuat, SoaTransform, SoaVec3};
-use super::simd::sqrt4;
+use super::simd::{flip_sign_where_negative, sqrt4};
 use crate::blend::BlendError;
 use glam::Vec4;
 
@@ -47,9 +47,10 @@ pub fn lerp_soa_kernel(
     };
     for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
         let (qa, qb) = (&x.rotation, &y.rotation);
-        // Flip b's lanes into a's hemisphere.
-        let flip = qa.dot(qb).cmplt(Vec4::ZERO);
-        let neg = |v: Vec4| Vec4::select(flip, -v, v);
+        // Flip b's lanes into a's hemisphere (by the sign bit of the dot product; −0 flips
+        // too, which changes nothing).
+        let d = qa.dot(qb);
+        let neg = |v: Vec4| flip_sign_where_negative(v, d);
         let q = SoaQuat {
             x: qa.x * wa + neg(qb.x) * wb,
             y: qa.y * wa + neg(qb.y) * wb,
@@ -57,20 +58,28 @@ pub fn lerp_soa_kernel(
             w: qa.w * wa + neg(qb.w) * wb,
         };
         let len = sqrt4(q.dot(&q));
-        let ok = len.cmpgt(Vec4::splat(1e-12)) & len.is_finite_mask();
-        let normalized = SoaQuat {
+        o.rotation = SoaQuat {
             x: q.x / len,
             y: q.y / len,
             z: q.z / len,
             w: q.w / len,
         };
-        o.rotation = SoaQuat {
-            x: Vec4::select(ok, normalized.x, qa.x),
-            y: Vec4::select(ok, normalized.y, qa.y),
-            z: Vec4::select(ok, normalized.z, qa.z),
-            w: Vec4::select(ok, normalized.w, qa.w),
-        };
+        // Unit inputs in one hemisphere never come near zero length (|q| ≥ √½); anything
+        // else takes `lerp_poses`'s fallback to `a`, lane by lane.
+        if !(len.cmpgt(Vec4::splat(1e-12)) & len.is_finite_mask()).all() {
+            degenerate_rotations(qa, len, &mut o.rotation);
+        }
         o.translation = lerp3(&x.translation, &y.translation);
         o.scale = lerp3(&x.scale, &y.scale);
+    }
+}
+
+/// Lanes whose blended rotation has (near) zero or non-finite length keep `a`'s rotation.
+#[cold]
+fn degenerate_rotations(qa: &SoaQuat, len: Vec4, out: &mut SoaQuat) {
+    for i in 0..4 {
+        if !(len[i] > 1e-12 && len[i].is_finite()) {
+            out.set_lane(i, qa.lane(i));
+        }
     }
 }

@@ -5,7 +5,7 @@
 use super::pose::{SoaTransform, LANES};
 use crate::local_to_model::{check_len, JobError};
 use crate::skeleton::{Skeleton, NO_PARENT};
-use glam::{Mat4, Vec4};
+use glam::{Mat4, Vec4, Vec4Swizzles};
 
 /// [`crate::LocalToModelJob`] over an SoA local pose.
 pub struct SoaLocalToModelJob<'a> {
@@ -42,9 +42,8 @@ impl SoaLocalToModelJob<'_> {
 /// glam's `Affine3A` product.
 #[inline(always)]
 pub(crate) fn mul_affine(p: &Mat4, c0: Vec4, c1: Vec4, c2: Vec4, c3: Vec4) -> Mat4 {
-    let col = |c: Vec4| {
-        p.x_axis * Vec4::splat(c.x) + p.y_axis * Vec4::splat(c.y) + p.z_axis * Vec4::splat(c.z)
-    };
+    // Swizzles broadcast a lane in one shuffle (`shufps`), without a trip through a scalar.
+    let col = |c: Vec4| p.x_axis * c.xxxx() + p.y_axis * c.yyyy() + p.z_axis * c.zzzz();
     Mat4::from_cols(col(c0), col(c1), col(c2), col(c3) + p.w_axis)
 }
 

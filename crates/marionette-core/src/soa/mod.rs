@@ -8,7 +8,7 @@
 //!
 //! ```text
 //! Clip ──SoaClip::from_clip──▶ SoaClip ──sample_soa──▶ [SoaTransform] ──lerp_soa_poses──▶
-//!      ──soa_local_to_model──▶ [Mat4] model ──Skin::skinning_matrices──▶ palette
+//!      ──soa_local_to_model──▶ [Mat4] model ──AffinePalette──▶ palette
 //! ```
 //!
 //! Per playing clip a character keeps one [`SoaCursor`] (4 bytes); a sampled pose is
@@ -17,6 +17,7 @@
 mod blend;
 mod clip;
 mod local_to_model;
+mod palette;
 mod pose;
 mod sample;
 mod simd;
@@ -26,5 +27,6 @@ mod tests;
 pub use blend::{lerp_soa_kernel, lerp_soa_poses};
 pub use clip::{SoaClip, SoaClipError, SoaCursor, CUBIC_SUBDIVISIONS, MAX_SOA_SAMPLES};
 pub use local_to_model::{soa_local_to_model, SoaLocalToModelJob};
+pub use palette::{affine_palette_kernel, inverse_binds_are_affine, AffinePalette};
 pub use pose::{from_soa, group_count, to_soa, SoaQuat, SoaTransform, SoaVec3, LANES};
 pub use sample::{sample_soa, sample_soa_reference, SoaSamplingJob};
