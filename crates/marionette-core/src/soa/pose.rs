@@ -101,11 +101,12 @@ impl SoaQuat {
         self.w[i] = q.w;
     }
 
-    /// Per-lane 4D dot product.
+    /// Per-lane 4D dot product, summed as glam's SSE2 `Quat::dot` sums it —
+    /// `(x·x′ + z·z′) + (y·y′ + w·w′)` — so lengths and hemisphere tests round alike.
     #[inline(always)]
     #[must_use]
     pub fn dot(&self, o: &SoaQuat) -> Vec4 {
-        self.x * o.x + self.y * o.y + self.z * o.z + self.w * o.w
+        (self.x * o.x + self.z * o.z) + (self.y * o.y + self.w * o.w)
     }
 
     /// `self·a + o·b` per lane.

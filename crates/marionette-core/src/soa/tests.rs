@@ -18,20 +18,20 @@ pub(crate) fn rel_err(a: &[f32], b: &[f32]) -> f32 {
         .fold(0.0, f32::max)
 }
 
-/// Largest per-matrix relative error: `max |aᵢⱼ − bᵢⱼ| / max(1, max |bᵢⱼ|)`.
+/// Relative error of a pose's matrices: `max |aᵢⱼ − bᵢⱼ| / max(1, max |bᵢⱼ|)` over all of
+/// them (a joint's f32 position is only as exact as its ancestors' larger ones).
 pub(crate) fn mat_err(a: &[Mat4], b: &[Mat4]) -> f32 {
-    a.iter()
+    let scale = b
+        .iter()
+        .flat_map(|m| m.to_cols_array())
+        .fold(1.0f32, |m, v| m.max(v.abs()));
+    let diff = a
+        .iter()
         .zip(b)
-        .map(|(x, y)| {
-            let (x, y) = (x.to_cols_array(), y.to_cols_array());
-            let scale = y.iter().fold(1.0f32, |m, v| m.max(v.abs()));
-            x.iter()
-                .zip(&y)
-                .map(|(p, q)| (p - q).abs())
-                .fold(0.0, f32::max)
-                / scale
-        })
-        .fold(0.0, f32::max)
+        .flat_map(|(x, y)| x.to_cols_array().into_iter().zip(y.to_cols_array()))
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0, f32::max);
+    diff / scale
 }
 
 /// Deterministic pseudo-random numbers in [0, 1).
@@ -175,11 +175,8 @@ fn check_clip(seed: u64, joints: usize, spread: f32) {
         assert!(e <= 1e-6, "seed {seed} t {t}: pose error {e:e}");
         soa_local_to_model(skel.parents(), &out, Mat4::IDENTITY, &mut fast_model);
         local_to_model(skel.parents(), &reference, Mat4::IDENTITY, &mut ref_model);
-        // Poses agree within 2e-7; random trees up to 22 deep with compounding scales
-        // (0.5–1.5 per joint) amplify that rounding along the chain, hence 2.5e-6 here. On
-        // real skeletons (`marionette-gltf/tests/soa_fidelity.rs`) it is under 1e-6.
         let e = mat_err(&fast_model, &ref_model);
-        assert!(e <= 2.5e-6, "seed {seed} t {t}: model error {e:e}");
+        assert!(e <= 1e-6, "seed {seed} t {t}: model error {e:e}");
     }
 }
 
