@@ -1,11 +1,15 @@
 //! Hot paths allocate nothing: a counting global allocator around sampling, blending,
-//! local-to-model, palettes, vertex skinning, morphing and a whole crowd update. (One test in this binary, so no other test's allocations are counted.)
+//! local-to-model, palettes (scalar and SoA paths), vertex skinning, morphing and a whole
+//! crowd update. (One test in this binary, so no other test's allocations are counted.)
 
 use marionette_core::blend::lerp_poses;
 use marionette_core::crowd::Crowd;
 use marionette_core::local_to_model::LocalToModelJob;
 use marionette_core::model::DeformScratch;
 use marionette_core::skin::skin_vertices;
+use marionette_core::soa::{
+    lerp_soa_poses, sample_soa, AffinePalette, SoaClip, SoaCursor, SoaLocalToModelJob, SoaTransform,
+};
 use marionette_core::{SamplingContext, SamplingJob};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -94,6 +98,40 @@ fn hot_paths_allocate_nothing() {
             Some(&mut nrm),
         )
         .unwrap();
+    });
+
+    // The SIMD path: SoA sampling (forward and seeking), blend, local-to-model, palette.
+    let soa = SoaClip::from_clip(&model.clips[2], &model.skeleton).unwrap();
+    let mut soa_pose = vec![SoaTransform::IDENTITY; soa.group_count()];
+    let mut soa_other = soa_pose.clone();
+    let mut soa_blended = soa_pose.clone();
+    let mut cursor = SoaCursor::default();
+    let mut seed = 1u32;
+    count("SoA sampling", || {
+        t = (t + 1.0 / 60.0) % soa.duration();
+        sample_soa(&soa, &mut cursor, t, &mut soa_pose);
+        seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        let seek = (seed >> 8) as f32 / (1u32 << 24) as f32 * soa.duration();
+        sample_soa(&soa, &mut cursor, seek, &mut soa_other);
+    });
+    count("SoA blend", || {
+        lerp_soa_poses(&soa_pose, &soa_other, 0.3, &mut soa_blended).unwrap();
+    });
+    count("SoA local-to-model", || {
+        SoaLocalToModelJob {
+            skeleton: &model.skeleton,
+            local: &soa_blended,
+            root: glam::Mat4::IDENTITY,
+            output: &mut buffers.model,
+        }
+        .run()
+        .unwrap();
+    });
+    let affine = AffinePalette::new(&model.skins[0]).unwrap();
+    count("affine palette", || {
+        affine
+            .run(&buffers.model, &mut buffers.palettes[0])
+            .unwrap();
     });
 
     let cube = marionette_gltf::load(dir.join("gltf/AnimatedMorphCube.glb")).unwrap();
