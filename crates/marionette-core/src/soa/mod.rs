@@ -14,6 +14,8 @@
 //! Per playing clip a character keeps one [`SoaCursor`] (4 bytes); a sampled pose is
 //! `4 × 40` bytes per four joints.
 
+#[cfg(target_arch = "x86_64")]
+mod avx;
 mod blend;
 mod clip;
 mod local_to_model;
@@ -21,12 +23,16 @@ mod palette;
 mod pose;
 mod sample;
 mod simd;
+mod simd_level;
 #[cfg(test)]
 mod tests;
 
 pub use blend::{lerp_soa_kernel, lerp_soa_poses};
 pub use clip::{SoaClip, SoaClipError, SoaCursor, CUBIC_SUBDIVISIONS, MAX_SOA_SAMPLES};
 pub use local_to_model::{soa_local_to_model, SoaLocalToModelJob};
-pub use palette::{affine_palette_kernel, inverse_binds_are_affine, AffinePalette};
+pub use palette::{
+    affine_palette_at, affine_palette_kernel, inverse_binds_are_affine, AffinePalette,
+};
 pub use pose::{from_soa, group_count, to_soa, SoaQuat, SoaTransform, SoaVec3, LANES};
 pub use sample::{sample_soa, sample_soa_reference, SoaSamplingJob};
+pub use simd_level::SimdLevel;

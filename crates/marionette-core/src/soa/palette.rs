@@ -1,6 +1,7 @@
 //! Skinning palettes with affine products: `palette[k] = model[joints[k]] · inverse_bind[k]`.
 
 use super::local_to_model::mul_affine;
+use super::SimdLevel;
 use crate::local_to_model::{check_len, JobError};
 use crate::skin::Skin;
 use glam::{Mat4, Vec4};
@@ -45,7 +46,8 @@ impl<'a> AffinePalette<'a> {
     }
 }
 
-/// The kernel of [`AffinePalette::run`] (sizes and affinity checked by the caller).
+/// The kernel of [`AffinePalette::run`] (sizes and affinity checked by the caller), on the
+/// best [`SimdLevel`] of this CPU.
 #[inline]
 pub fn affine_palette_kernel(
     joints: &[u32],
@@ -53,6 +55,24 @@ pub fn affine_palette_kernel(
     model: &[Mat4],
     palette: &mut [Mat4],
 ) {
+    affine_palette_at(SimdLevel::detect(), joints, inverse_bind, model, palette);
+}
+
+/// [`affine_palette_kernel`] on a chosen level (unsupported levels fall back to baseline).
+pub fn affine_palette_at(
+    level: SimdLevel,
+    joints: &[u32],
+    inverse_bind: &[Mat4],
+    model: &[Mat4],
+    palette: &mut [Mat4],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if level.supported_or_baseline() == SimdLevel::Avx2Fma {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+        unsafe { super::avx::affine_palette_avx(joints, inverse_bind, model, palette) };
+        return;
+    }
+    let _ = level;
     for ((out, &j), ibm) in palette.iter_mut().zip(joints).zip(inverse_bind) {
         *out = mul_affine(
             &model[j as usize],

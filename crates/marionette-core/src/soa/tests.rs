@@ -352,3 +352,42 @@ fn local_to_model_matches_scalar_on_identical_poses() {
         assert!(e <= 1e-6, "{joints} joints: {e:e}");
     }
 }
+
+#[test]
+fn affine_palette_matches_4x4_products_at_every_level() {
+    let mut rng = Lcg(5);
+    let n = 37;
+    let model: Vec<Mat4> = (0..n)
+        .map(|_| {
+            Mat4::from_scale_rotation_translation(
+                Vec3::new(0.5 + rng.next(), 0.5 + rng.next(), 0.5 + rng.next()),
+                rng.quat(),
+                Vec3::new(rng.next(), rng.next(), rng.next()) * 50.0,
+            )
+        })
+        .collect();
+    let joints: Vec<u32> = (0..23).map(|_| (rng.next() * n as f32) as u32).collect();
+    let inverse_bind: Vec<Mat4> = joints
+        .iter()
+        .map(|_| Mat4::from_rotation_translation(rng.quat(), Vec3::splat(-20.0 * rng.next())))
+        .collect();
+    let skin =
+        crate::skin::Skin::new("s".into(), joints.clone(), Some(inverse_bind.clone()), n).unwrap();
+    let mut expected = vec![Mat4::IDENTITY; joints.len()];
+    skin.skinning_matrices(&model, &mut expected).unwrap();
+    for level in [SimdLevel::Baseline, SimdLevel::Avx2Fma] {
+        let mut got = vec![Mat4::ZERO; joints.len()];
+        affine_palette_at(level, &joints, &inverse_bind, &model, &mut got);
+        let e = mat_err(&got, &expected);
+        eprintln!(
+            "{level:?} (runs as {:?}): {e:e}",
+            level.supported_or_baseline()
+        );
+        assert!(e <= 1e-6, "{level:?}: {e:e}");
+    }
+    // A non-affine inverse bind is refused, not silently mis-multiplied.
+    let mut projective = inverse_bind.clone();
+    projective[3].x_axis.w = 0.5;
+    let bad = crate::skin::Skin::new("p".into(), joints, Some(projective), n).unwrap();
+    assert!(AffinePalette::new(&bad).is_err());
+}
