@@ -296,8 +296,9 @@ impl SoaClip {
             }
         }
         // Rotation path per (interval, group), from the cosines the kernel will see.
+        // (A single sample still gets a row, used with s0 = s1 = 0.)
         let intervals = samples.saturating_sub(1);
-        let mut paths = vec![RotationPath::Nlerp; intervals * groups];
+        let mut paths = vec![RotationPath::Nlerp; intervals.max(1) * groups];
         for s in 0..intervals {
             for (g, layout) in layouts.iter().enumerate() {
                 if layout.rotation.offset == CONSTANT {
@@ -435,14 +436,13 @@ impl SoaClip {
         }
     }
 
-    /// The rotation path of interval `k` for group `g` (Nlerp for a single sample).
+    /// The rotation paths of every group for the interval starting at sample `s0` (the
+    /// last interval's from the last sample on).
     #[inline(always)]
-    pub(crate) fn path(&self, k: usize, g: usize) -> RotationPath {
-        let k = k.min(self.times.len().saturating_sub(2));
-        self.paths
-            .get(k * self.groups.len() + g)
-            .copied()
-            .unwrap_or(RotationPath::Nlerp)
+    pub(crate) fn paths_from(&self, s0: usize) -> &[RotationPath] {
+        let k = s0.min(self.times.len().saturating_sub(2));
+        let g = self.groups.len();
+        &self.paths[k * g..(k + 1) * g]
     }
 }
 
@@ -472,20 +472,14 @@ pub(crate) const POLY_COS: f32 = std::f32::consts::FRAC_1_SQRT_2;
 #[inline(always)]
 pub(crate) fn load_quat(keys: &[Vec4], offset: u32) -> SoaQuat {
     let o = offset as usize;
-    SoaQuat {
-        x: keys[o],
-        y: keys[o + 1],
-        z: keys[o + 2],
-        w: keys[o + 3],
-    }
+    // One bounds check for the four loads.
+    let [x, y, z, w] = *<&[Vec4; 4]>::try_from(&keys[o..o + 4]).expect("4 lanes");
+    SoaQuat { x, y, z, w }
 }
 
 #[inline(always)]
 pub(crate) fn load_vec3(keys: &[Vec4], offset: u32) -> SoaVec3 {
     let o = offset as usize;
-    SoaVec3 {
-        x: keys[o],
-        y: keys[o + 1],
-        z: keys[o + 2],
-    }
+    let [x, y, z] = *<&[Vec4; 3]>::try_from(&keys[o..o + 3]).expect("3 lanes");
+    SoaVec3 { x, y, z }
 }

@@ -7,6 +7,7 @@
 use super::clip::{load_quat, load_vec3, Channel, RotationPath, SoaClip, SoaCursor, CONSTANT};
 use super::pose::{SoaQuat, SoaTransform, SoaVec3, LANES};
 use super::simd::sqrt4;
+use super::SimdLevel;
 use crate::local_to_model::{check_len, JobError};
 use crate::sampling::slerp_shortest;
 use crate::transform::Transform;
@@ -71,13 +72,37 @@ const V: [f32; 8] = [
     MU * 8.0 / 17.0,
 ];
 
-/// `sin(t·θ) / sin θ` per lane for `cos θ = x`, the same operations as the scalar weight.
+/// Eberly's per-term coefficients `U[i]·t² − V[i]` for `t = α` and `t = 1 − α`, computed once
+/// per sampled time: every group interpolates with the same fraction (STEP lanes, which
+/// hold, take the nlerp form and do not use them).
+struct SlerpCoefficients {
+    alpha: Vec4,
+    one_minus: Vec4,
+    for_alpha: [Vec4; 8],
+    for_one_minus: [Vec4; 8],
+}
+
+impl SlerpCoefficients {
+    #[inline(always)]
+    fn new(alpha: f32) -> Self {
+        let one_minus = 1.0 - alpha;
+        let (a2, b2) = (alpha * alpha, one_minus * one_minus);
+        SlerpCoefficients {
+            alpha: Vec4::splat(alpha),
+            one_minus: Vec4::splat(one_minus),
+            for_alpha: std::array::from_fn(|i| Vec4::splat(U[i] * a2 - V[i])),
+            for_one_minus: std::array::from_fn(|i| Vec4::splat(U[i] * b2 - V[i])),
+        }
+    }
+}
+
+/// `sin(t·θ) / sin θ` per lane for `cos θ = x` (`xm1 = x − 1`), from the coefficients of
+/// `t` — the same operations, in the same order, as the scalar weight.
 #[inline(always)]
-fn eberly_weight4(t: Vec4, xm1: Vec4) -> Vec4 {
-    let t2 = t * t;
+fn eberly_weight4(t: Vec4, coefficients: &[Vec4; 8], xm1: Vec4) -> Vec4 {
     let mut acc = Vec4::ONE;
-    for i in (0..8).rev() {
-        acc = Vec4::ONE + (Vec4::splat(U[i]) * t2 - Vec4::splat(V[i])) * xm1 * acc;
+    for c in coefficients.iter().rev() {
+        acc = Vec4::ONE + *c * xm1 * acc;
     }
     t * acc
 }
@@ -97,14 +122,13 @@ fn nlerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
 
 /// `slerp_shortest` on four lanes whose cosines are all ≥ 1/√2 (keys in one hemisphere).
 #[inline(always)]
-fn polynomial_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
+fn polynomial_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4, k: &SlerpCoefficients) -> SoaQuat {
     let d = a.dot(b);
     // Lanes that hold (STEP, or exactly on a sample) take the nlerp form too: it returns `a`.
     let near = d.cmpgt(Vec4::splat(super::clip::NLERP_COS)) | alpha.cmpeq(Vec4::ZERO);
     let xm1 = d - Vec4::ONE;
-    let one_minus = Vec4::ONE - alpha;
-    let wa = Vec4::select(near, one_minus, eberly_weight4(one_minus, xm1));
-    let wb = Vec4::select(near, alpha, eberly_weight4(alpha, xm1));
+    let wa = eberly_weight4(k.one_minus, &k.for_one_minus, xm1);
+    let wb = eberly_weight4(k.alpha, &k.for_alpha, xm1);
     // Near lanes take nlerp's form exactly; the others slerp's weighted sum.
     let lerped = SoaQuat {
         x: Vec4::select(near, a.x + (b.x - a.x) * alpha, a.x * wa + b.x * wb),
@@ -151,26 +175,66 @@ fn vec3_channel(
 /// The SoA sampling kernel: `output` must hold at least `clip.group_count()` groups (the
 /// job checks). Allocates nothing.
 pub fn sample_soa(clip: &SoaClip, cursor: &mut SoaCursor, time: f32, output: &mut [SoaTransform]) {
+    sample_soa_at(SimdLevel::detect(), clip, cursor, time, output);
+}
+
+/// [`sample_soa`] on a chosen level: [`SimdLevel::Avx2Fma`] runs the same code compiled
+/// for AVX2 (three-operand VEX instructions: no register copies); unsupported levels fall
+/// back to the baseline. The results are identical.
+pub fn sample_soa_at(
+    level: SimdLevel,
+    clip: &SoaClip,
+    cursor: &mut SoaCursor,
+    time: f32,
+    output: &mut [SoaTransform],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if level.supported_or_baseline() == SimdLevel::Avx2Fma {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+        unsafe { sample_soa_avx(clip, cursor, time, output) };
+        return;
+    }
+    let _ = level;
+    sample_soa_body(clip, cursor, time, output);
+}
+
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn sample_soa_avx(
+    clip: &SoaClip,
+    cursor: &mut SoaCursor,
+    time: f32,
+    output: &mut [SoaTransform],
+) {
+    sample_soa_body(clip, cursor, time, output);
+}
+
+#[inline(always)]
+fn sample_soa_body(clip: &SoaClip, cursor: &mut SoaCursor, time: f32, output: &mut [SoaTransform]) {
     let at = clip.locate(time, cursor);
     let stride = clip.stride;
     let k0 = &clip.keys[at.s0 * stride..(at.s0 + 1) * stride];
     let k1 = &clip.keys[at.s1 * stride..(at.s1 + 1) * stride];
     let alpha = Vec4::splat(at.alpha);
+    let coefficients = SlerpCoefficients::new(at.alpha);
     let groups = clip
         .groups
         .iter()
         .zip(&clip.constant)
+        .zip(clip.paths_from(at.s0))
         .zip(output.iter_mut());
-    for (g, ((layout, constant), out)) in groups.enumerate() {
+    for (((layout, constant), path), out) in groups {
         let r = &layout.rotation;
         out.rotation = if r.offset == CONSTANT {
             constant.rotation
         } else {
             let (a, b) = (load_quat(k0, r.offset), load_quat(k1, r.offset));
             let alpha = alpha * r.lerp_lanes;
-            match clip.path(at.s0, g) {
+            match path {
                 RotationPath::Nlerp => nlerp4(&a, &b, alpha),
-                RotationPath::Polynomial => polynomial_slerp4(&a, &b, alpha),
+                RotationPath::Polynomial => polynomial_slerp4(&a, &b, alpha, &coefficients),
                 RotationPath::Trigonometric => trigonometric_slerp4(&a, &b, alpha),
             }
         };
