@@ -32,6 +32,7 @@ pub mod playback;
 pub mod sampling;
 pub mod skeleton;
 pub mod skin;
+pub mod skin_simd;
 pub mod soa;
 pub mod sprite;
 pub mod sync;
@@ -55,6 +56,7 @@ pub use playback::{LoopMode, Playback, PlaybackError, PlaybackState};
 pub use sampling::{SamplingContext, SamplingJob};
 pub use skeleton::{JointDef, JointIndex, Skeleton, SkeletonError, NO_PARENT};
 pub use skin::{Skin, SkinError};
+pub use skin_simd::{skin_vertices_fast, SkinKernel, SkinningStreams};
 pub use sync::{
     cycle_secs, BlendSpace1D, MarkerSyncGroup, SyncError, SyncGroup, SyncMarkers, SyncedBlendJob,
 };

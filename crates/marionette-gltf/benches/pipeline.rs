@@ -1,12 +1,15 @@
 //! Baseline cost of the scalar reference pipeline on real assets: sampling (forward
 //! playback at 60 Hz), local-to-model, skinning matrices, and vertex skinning (positions +
 //! normals). Throughput is per joint (sampling, local-to-model, palette) or per vertex
-//! (skinning), so criterion prints ns per joint / per vertex as element rates.
+//! (skinning), so criterion prints ns per joint / per vertex as element rates. The fast
+//! skinning path (`SkinningStreams`, AVX2+FMA where the CPU has it) runs beside the
+//! scalar reference on the same palette and mesh.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::{Mat4, Vec3};
 use marionette_core::local_to_model::local_to_model;
 use marionette_core::skin::skin_vertices;
+use marionette_core::skin_simd::SkinningStreams;
 use marionette_core::{SamplingContext, SamplingJob};
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -99,6 +102,22 @@ fn pipeline(c: &mut Criterion) {
                     Some(&mut nrm),
                 )
                 .unwrap();
+                black_box(&pos);
+            })
+        });
+        // The fast path over the same data, its layout prepared once outside the loop.
+        let streams = SkinningStreams::new(influences);
+        group.bench_function(BenchmarkId::new("skin_fast_pos_normals", n), |b| {
+            b.iter(|| {
+                streams
+                    .skin(
+                        &palette,
+                        &prim.positions,
+                        Some(&normals),
+                        &mut pos,
+                        Some(&mut nrm),
+                    )
+                    .unwrap();
                 black_box(&pos);
             })
         });

@@ -7,6 +7,7 @@ use marionette_core::crowd::Crowd;
 use marionette_core::local_to_model::LocalToModelJob;
 use marionette_core::model::DeformScratch;
 use marionette_core::skin::skin_vertices;
+use marionette_core::skin_simd::SkinningStreams;
 use marionette_core::soa::{
     lerp_soa_poses, sample_soa, AffinePalette, SoaClip, SoaCursor, SoaLocalToModelJob, SoaTransform,
 };
@@ -131,6 +132,20 @@ fn hot_paths_allocate_nothing() {
     count("affine palette", || {
         affine
             .run(&buffers.model, &mut buffers.palettes[0])
+            .unwrap();
+    });
+
+    // The Fox has no normals: its positions stand in, so the normal kernel runs too.
+    let streams = SkinningStreams::new(prim.influences.as_ref().unwrap());
+    count("fast vertex skinning", || {
+        streams
+            .skin(
+                &buffers.palettes[0],
+                &prim.positions,
+                Some(prim.normals.as_deref().unwrap_or(&prim.positions)),
+                &mut pos,
+                Some(&mut nrm),
+            )
             .unwrap();
     });
 
