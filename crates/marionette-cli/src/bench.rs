@@ -21,6 +21,9 @@ use crate::sample::resolve_clip;
 use clap::Args;
 use glam::{Mat4, Vec3};
 use marionette_core::blend::lerp_poses;
+use marionette_core::compress::{
+    CompressionSettings, UNITS_PER_CM_CENTIMETRES, UNITS_PER_CM_METRES,
+};
 use marionette_core::crowd::Crowd;
 use marionette_core::local_to_model::local_to_model;
 use marionette_core::skin::skin_vertices;
@@ -64,6 +67,15 @@ struct Stages {
 }
 
 #[derive(Serialize)]
+struct QuantizedRow {
+    clip_bytes: usize,
+    channels_16bit: usize,
+    channels: usize,
+    max_error_cm: f32,
+    sample_forward_ns: f64,
+}
+
+#[derive(Serialize)]
 struct CrowdRow {
     characters: usize,
     threads: usize,
@@ -83,6 +95,8 @@ struct Report {
     /// Bytes of the runtime clip (`SoaClip`) and its per-sample key bytes.
     clip_bytes: usize,
     bytes_per_sample: usize,
+    /// The same clip with 16-bit keys where ACL's error metric allows (compression defaults).
+    quantized: QuantizedRow,
     crowd: Vec<CrowdRow>,
 }
 
@@ -269,6 +283,26 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         let time = (seed >> 8) as f32 / (1u32 << 24) as f32 * a.duration;
         sample_soa(&soa_a, &mut cursor, time, &mut pose);
     });
+    // ACL's defaults, in the asset's units as `marionette compress` assumes them.
+    let settings = CompressionSettings {
+        units_per_cm: if asset.format == "BVH" {
+            UNITS_PER_CM_CENTIMETRES
+        } else {
+            UNITS_PER_CM_METRES
+        },
+        ..CompressionSettings::default()
+    };
+    let (soa_q, q_report) = soa_a
+        .quantized(&model.skeleton, &settings)
+        .map_err(|e| e.to_string())?;
+    let mut t = 0.0f32;
+    let q_forward = median_ns(|| {
+        t += 1.0 / 60.0;
+        if t > a.duration {
+            t -= a.duration;
+        }
+        sample_soa(&soa_q, &mut cursor, black_box(t), &mut pose);
+    });
     let mut soa_pose_b = pose.clone();
     sample_soa(
         &soa_b,
@@ -358,6 +392,13 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         },
         clip_bytes: soa_a.size_bytes(),
         bytes_per_sample: soa_a.bytes_per_sample(),
+        quantized: QuantizedRow {
+            clip_bytes: q_report.bytes,
+            channels_16bit: q_report.quantized,
+            channels: q_report.channels,
+            max_error_cm: q_report.max_error_cm,
+            sample_forward_ns: q_forward,
+        },
         crowd: crowd_rows,
     };
     if args.json {
@@ -372,9 +413,17 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         "{} — clip '{}' blended with '{}': {} joints, {} skin joints, {} skinned vertices",
         report.file, report.clip, report.blend_with, joints, skin_joints, vertices
     );
+    let q = &report.quantized;
     println!(
-        "  runtime clip: {} bytes, {} bytes per sample",
-        report.clip_bytes, report.bytes_per_sample
+        "  runtime clip: {} bytes, {} bytes per sample; 16-bit keys on {}/{} channels: {} bytes, \
+         max error {:.4} cm, forward sampling {:.0} ns",
+        report.clip_bytes,
+        report.bytes_per_sample,
+        q.channels_16bit,
+        q.channels,
+        q.clip_bytes,
+        q.max_error_cm,
+        q.sample_forward_ns
     );
     let per = |ns: f64, n: usize| {
         if n > 0 {

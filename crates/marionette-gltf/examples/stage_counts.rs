@@ -7,7 +7,7 @@
 //! valgrind --tool=cachegrind --cache-sim=yes target/release/examples/stage_counts sample 1000
 //! ```
 //! Stages: `sample`, `blend2`, `local_to_model`, `palette`, `skin` (scalar path),
-//! `soa_sample`, `soa_blend2`, `soa_local_to_model`, `soa_palette` (SIMD path), `crowd` (one
+//! `soa_sample`, `soa_sample_q16` (16-bit keys), `soa_blend2`, `soa_local_to_model`, `soa_palette` (SIMD path), `crowd` (one
 //! frame of a 1,000-character crowd on the calling thread).
 
 use glam::{Mat4, Vec3};
@@ -59,6 +59,7 @@ fn main() {
     );
     let soa = SoaClip::from_clip(clip, &model.skeleton).unwrap();
     let affine = AffinePalette::new(&model.skins[0]).unwrap();
+    let (soa_q, _) = soa.quantized(&model.skeleton, &Default::default()).unwrap();
     let mut soa_pose = vec![SoaTransform::IDENTITY; soa.group_count()];
     let mut soa_other = soa_pose.clone();
     let mut cursor = SoaCursor::default();
@@ -91,6 +92,10 @@ fn main() {
             "soa_sample" => {
                 soa_t = (soa_t + 1.0 / 60.0) % clip.duration;
                 sample_soa(&soa, &mut cursor, black_box(soa_t), &mut soa_pose);
+            }
+            "soa_sample_q16" => {
+                soa_t = (soa_t + 1.0 / 60.0) % clip.duration;
+                sample_soa(&soa_q, &mut cursor, black_box(soa_t), &mut soa_pose);
             }
             "soa_blend2" => {
                 lerp_soa_poses(black_box(&soa_pose), &soa_other, 0.3, &mut soa_blended).unwrap()

@@ -285,3 +285,80 @@ fn soa_blend_matches_lerp_poses_on_real_clips() {
         eprintln!("blend {} ↔ {}: {worst:.2e}", a.name, b.name);
     }
 }
+
+/// Largest virtual-vertex distance (ACL's metric, 3 cm shell) between two poses' matrices.
+fn shell_error(a: &[Mat4], b: &[Mat4], shell: f32) -> f32 {
+    a.iter()
+        .zip(b)
+        .flat_map(|(x, y)| {
+            [Vec3::X, Vec3::Y, Vec3::Z].map(|v| {
+                x.transform_point3(v * shell)
+                    .distance(y.transform_point3(v * shell))
+            })
+        })
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn quantized_soa_clips_stay_within_the_compression_threshold() {
+    use marionette_core::compress::CompressionSettings;
+    for (path, units_per_cm) in [
+        ("peer/pab_walk.glb", 0.01),
+        ("peer/pab_crossarms.glb", 0.01),
+        ("gltf/Fox.glb", 0.01),
+        ("gltf/CesiumMan.glb", 0.01),
+    ] {
+        let model = load(path);
+        let settings = CompressionSettings {
+            units_per_cm,
+            ..CompressionSettings::default()
+        };
+        for clip in &model.clips {
+            let lossless = SoaClip::from_clip(clip, &model.skeleton).unwrap();
+            let (quantized, report) = lossless.quantized(&model.skeleton, &settings).unwrap();
+            assert!(
+                report.max_error_cm <= settings.error_threshold_cm,
+                "{path}: {report:?}"
+            );
+            // Independently: against the scalar path on the source clip at other times.
+            let n = model.skeleton.joint_count();
+            let mut pose = vec![SoaTransform::IDENTITY; quantized.group_count()];
+            let mut scalar = model.pose_buffers();
+            let mut ctx = SamplingContext::new(clip);
+            let (mut fast_m, mut scalar_m) = (vec![Mat4::IDENTITY; n], vec![Mat4::IDENTITY; n]);
+            let mut cursor = SoaCursor::default();
+            let mut worst = 0.0f32;
+            for t in times(clip.duration) {
+                sample_soa(&quantized, &mut cursor, t, &mut pose);
+                SamplingJob {
+                    clip,
+                    context: &mut ctx,
+                    time: t,
+                    local: &mut scalar.local,
+                    weights: &mut scalar.weights,
+                    weight_offsets: model.weight_offsets(),
+                }
+                .run()
+                .unwrap();
+                soa_local_to_model(model.skeleton.parents(), &pose, Mat4::IDENTITY, &mut fast_m);
+                local_to_model(
+                    model.skeleton.parents(),
+                    &scalar.local,
+                    Mat4::IDENTITY,
+                    &mut scalar_m,
+                );
+                worst = worst.max(shell_error(&fast_m, &scalar_m, settings.shell_units()));
+            }
+            let worst_cm = worst / units_per_cm;
+            eprintln!(
+                "{path} '{}': {}/{} channels 16-bit, {} → {} bytes ({:.2}×), max error {:.4} cm at samples, {:.4} cm at 180 other times",
+                clip.name, report.quantized, report.channels, report.lossless_bytes, report.bytes,
+                report.lossless_bytes as f64 / report.bytes as f64, report.max_error_cm, worst_cm
+            );
+            assert!(
+                worst_cm <= 1.5 * settings.error_threshold_cm,
+                "{path}: {worst_cm} cm"
+            );
+        }
+    }
+}

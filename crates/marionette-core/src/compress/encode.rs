@@ -290,7 +290,7 @@ fn weight_layout(clip: &Clip) -> Result<(Vec<u32>, Vec<f32>), CompressError> {
 }
 
 /// The three virtual vertices of a joint, in its local frame.
-fn shell(shell_units: f32) -> [Vec3; 3] {
+pub(crate) fn shell(shell_units: f32) -> [Vec3; 3] {
     [
         Vec3::X * shell_units,
         Vec3::Y * shell_units,
@@ -300,7 +300,7 @@ fn shell(shell_units: f32) -> [Vec3; 3] {
 
 /// Error of one joint: largest distance between raw and lossy shell vertices.
 #[inline]
-fn vertex_error(raw: &Mat4, lossy: &Mat4, verts: &[Vec3; 3]) -> f32 {
+pub(crate) fn vertex_error(raw: &Mat4, lossy: &Mat4, verts: &[Vec3; 3]) -> f32 {
     verts
         .iter()
         .map(|&v| raw.transform_point3(v).distance(lossy.transform_point3(v)))

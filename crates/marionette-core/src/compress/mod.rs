@@ -63,6 +63,7 @@
 mod buffer;
 mod container;
 mod encode;
+pub(crate) use encode::{shell, vertex_error};
 #[cfg(test)]
 mod tests;
 

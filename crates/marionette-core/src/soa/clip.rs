@@ -66,10 +66,16 @@ pub(crate) enum RotationPath {
 /// Where a channel of a group lives, and which of its lanes interpolate.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Channel {
-    /// Offset in a sample's keys, in `Vec4`s; [`CONSTANT`] when stored once.
+    /// Offset in a sample's keys — in `Vec4`s for `f32` keys, in `u16`s for quantized
+    /// ones; [`CONSTANT`] when stored once.
     pub offset: u32,
     /// 1 on lanes that interpolate, 0 on STEP lanes (which hold the earlier sample).
     pub lerp_lanes: Vec4,
+    /// Keys are 16-bit, `value = min + q · step` per lane and component.
+    pub quantized: bool,
+    /// Quantized: index of the channel's `width` minimum `Vec4`s in `ranges`, followed by
+    /// its `width` step `Vec4`s.
+    pub range: u32,
 }
 
 /// The three channels of one group of four joints.
@@ -102,6 +108,12 @@ pub struct SoaClip {
     pub(crate) stride: usize,
     /// Frame-major keys: sample `s` is `keys[s * stride..(s + 1) * stride]`.
     pub(crate) keys: Vec<Vec4>,
+    /// `u16`s per sample of the quantized channels.
+    pub(crate) qstride: usize,
+    /// Frame-major 16-bit keys: sample `s` is `qkeys[s * qstride..(s + 1) * qstride]`.
+    pub(crate) qkeys: Vec<u16>,
+    /// Per quantized channel: minimums then steps, one `Vec4` (four lanes) per component.
+    pub(crate) ranges: Vec<Vec4>,
     /// Rotation path per (interval, group): `paths[interval * groups + g]`.
     pub(crate) paths: Vec<RotationPath>,
     /// Segments per second of the seek index.
@@ -265,6 +277,8 @@ impl SoaClip {
                 Channel {
                     offset,
                     lerp_lanes: lerp,
+                    quantized: false,
+                    range: 0,
                 }
             };
             layouts.push(GroupLayout {
@@ -295,34 +309,7 @@ impl SoaClip {
                 put(frame, layout.scale.offset, &[sc.x, sc.y, sc.z]);
             }
         }
-        // Rotation path per (interval, group), from the cosines the kernel will see.
-        // (A single sample still gets a row, used with s0 = s1 = 0.)
         let intervals = samples.saturating_sub(1);
-        let mut paths = vec![RotationPath::Nlerp; intervals.max(1) * groups];
-        for s in 0..intervals {
-            for (g, layout) in layouts.iter().enumerate() {
-                if layout.rotation.offset == CONSTANT {
-                    continue;
-                }
-                let (a, b) = (
-                    load_quat(&keys[s * stride..], layout.rotation.offset),
-                    load_quat(&keys[(s + 1) * stride..], layout.rotation.offset),
-                );
-                let d = a.dot(&b).abs();
-                let live = layout.rotation.lerp_lanes;
-                let min = (0..LANES)
-                    .filter(|&i| live[i] != 0.0)
-                    .map(|i| d[i])
-                    .fold(1.0f32, f32::min);
-                paths[s * groups + g] = if min > NLERP_COS {
-                    RotationPath::Nlerp
-                } else if min >= POLY_COS {
-                    RotationPath::Polynomial
-                } else {
-                    RotationPath::Trigonometric
-                };
-            }
-        }
         // Seek index: one segment per sample over [0, duration].
         let segments = samples.max(1);
         let index_rate = if clip.duration > 0.0 {
@@ -337,7 +324,7 @@ impl SoaClip {
                 at.saturating_sub(1).min(intervals.saturating_sub(1)) as u32
             })
             .collect();
-        SoaClip {
+        let mut soa = SoaClip {
             name: clip.name.clone(),
             duration: clip.duration,
             joints,
@@ -346,10 +333,107 @@ impl SoaClip {
             constant,
             stride,
             keys,
-            paths,
+            qstride: 0,
+            qkeys: Vec::new(),
+            ranges: Vec::new(),
+            paths: Vec::new(),
             index_rate,
             index,
+        };
+        soa.compute_paths();
+        soa
+    }
+
+    /// Rotation path per (interval, group), from the cosines the kernel will see (of the
+    /// stored, possibly quantized, keys). A single sample still gets a row (s0 = s1 = 0).
+    pub(crate) fn compute_paths(&mut self) {
+        let groups = self.groups.len();
+        let intervals = self.times.len().saturating_sub(1);
+        let mut paths = vec![RotationPath::Nlerp; intervals.max(1) * groups];
+        for s in 0..intervals {
+            let (k0, k1) = (self.sample_keys(s), self.sample_keys(s + 1));
+            for (g, layout) in self.groups.iter().enumerate() {
+                let r = &layout.rotation;
+                if r.offset == CONSTANT {
+                    continue;
+                }
+                let (a, b) = (self.load_quat(r, &k0), self.load_quat(r, &k1));
+                let d = a.dot(&b).abs();
+                let min = (0..LANES)
+                    .filter(|&i| r.lerp_lanes[i] != 0.0)
+                    .map(|i| d[i])
+                    .fold(1.0f32, f32::min);
+                paths[s * groups + g] = if min > NLERP_COS {
+                    RotationPath::Nlerp
+                } else if min >= POLY_COS {
+                    RotationPath::Polynomial
+                } else {
+                    RotationPath::Trigonometric
+                };
+            }
         }
+        self.paths = paths;
+    }
+
+    /// The `f32` and 16-bit keys of sample `s`.
+    #[inline(always)]
+    pub(crate) fn sample_keys(&self, s: usize) -> SampleKeys<'_> {
+        SampleKeys {
+            f32s: &self.keys[s * self.stride..(s + 1) * self.stride],
+            u16s: &self.qkeys[s * self.qstride..(s + 1) * self.qstride],
+        }
+    }
+
+    /// The `W` components (four lanes each) of an animated channel in one sample.
+    #[inline(always)]
+    pub(crate) fn load<const W: usize>(&self, ch: &Channel, keys: &SampleKeys) -> [Vec4; W] {
+        let o = ch.offset as usize;
+        if !ch.quantized {
+            // One bounds check for the W loads.
+            return *<&[Vec4; W]>::try_from(&keys.f32s[o..o + W]).expect("W components");
+        }
+        let q = &keys.u16s[o..o + 4 * W];
+        let r = &self.ranges[ch.range as usize..ch.range as usize + 2 * W];
+        std::array::from_fn(|c| {
+            let lanes = Vec4::new(
+                f32::from(q[4 * c]),
+                f32::from(q[4 * c + 1]),
+                f32::from(q[4 * c + 2]),
+                f32::from(q[4 * c + 3]),
+            );
+            r[c] + lanes * r[W + c]
+        })
+    }
+
+    /// Component `c` of lane `i` of a `width`-component animated channel at sample `s`,
+    /// decoded one value at a time (the scalar reference's view of the keys).
+    pub(crate) fn lane_component(
+        &self,
+        ch: &Channel,
+        s: usize,
+        c: usize,
+        i: usize,
+        width: usize,
+    ) -> f32 {
+        let o = ch.offset as usize;
+        if !ch.quantized {
+            return self.keys[s * self.stride + o + c][i];
+        }
+        let q = self.qkeys[s * self.qstride + o + 4 * c + i];
+        let r = ch.range as usize;
+        self.ranges[r + c][i] + f32::from(q) * self.ranges[r + width + c][i]
+    }
+
+    #[inline(always)]
+    pub(crate) fn load_quat(&self, ch: &Channel, keys: &SampleKeys) -> SoaQuat {
+        let [x, y, z, w] = self.load::<4>(ch, keys);
+        SoaQuat { x, y, z, w }
+    }
+
+    #[inline(always)]
+    pub(crate) fn load_vec3(&self, ch: &Channel, keys: &SampleKeys) -> SoaVec3 {
+        let [x, y, z] = self.load::<3>(ch, keys);
+        SoaVec3 { x, y, z }
     }
 
     /// The source clip's name.
@@ -385,7 +469,7 @@ impl SoaClip {
     /// Bytes of key data read per sample (both ends of an interval read twice this).
     #[must_use]
     pub fn bytes_per_sample(&self) -> usize {
-        self.stride * std::mem::size_of::<Vec4>()
+        self.stride * std::mem::size_of::<Vec4>() + self.qstride * 2
     }
 
     /// Total bytes held (keys, constants, layout, paths, index, times).
@@ -393,6 +477,8 @@ impl SoaClip {
     pub fn size_bytes(&self) -> usize {
         use std::mem::size_of;
         self.keys.len() * size_of::<Vec4>()
+            + self.qkeys.len() * 2
+            + self.ranges.len() * size_of::<Vec4>()
             + self.constant.len() * size_of::<SoaTransform>()
             + self.groups.len() * size_of::<GroupLayout>()
             + self.paths.len()
@@ -469,17 +555,8 @@ pub(crate) const NLERP_COS: f32 = 0.9995;
 /// Rotations up to 90° apart: Eberly's polynomial (as `slerp_shortest`).
 pub(crate) const POLY_COS: f32 = std::f32::consts::FRAC_1_SQRT_2;
 
-#[inline(always)]
-pub(crate) fn load_quat(keys: &[Vec4], offset: u32) -> SoaQuat {
-    let o = offset as usize;
-    // One bounds check for the four loads.
-    let [x, y, z, w] = *<&[Vec4; 4]>::try_from(&keys[o..o + 4]).expect("4 lanes");
-    SoaQuat { x, y, z, w }
-}
-
-#[inline(always)]
-pub(crate) fn load_vec3(keys: &[Vec4], offset: u32) -> SoaVec3 {
-    let o = offset as usize;
-    let [x, y, z] = *<&[Vec4; 3]>::try_from(&keys[o..o + 3]).expect("3 lanes");
-    SoaVec3 { x, y, z }
+/// One sample's keys: `f32` channels and 16-bit channels.
+pub(crate) struct SampleKeys<'a> {
+    pub f32s: &'a [Vec4],
+    pub u16s: &'a [u16],
 }

@@ -21,6 +21,7 @@ mod clip;
 mod local_to_model;
 mod palette;
 mod pose;
+mod quantize;
 mod sample;
 mod simd;
 mod simd_level;
@@ -34,5 +35,6 @@ pub use palette::{
     affine_palette_at, affine_palette_kernel, inverse_binds_are_affine, AffinePalette,
 };
 pub use pose::{from_soa, group_count, to_soa, SoaQuat, SoaTransform, SoaVec3, LANES};
+pub use quantize::QuantizationReport;
 pub use sample::{sample_soa, sample_soa_reference, SoaSamplingJob};
 pub use simd_level::SimdLevel;

@@ -4,7 +4,7 @@
 //! joint with the scalar [`slerp_shortest`] and `Vec3` lerp, and is what tests hold the
 //! kernel to.
 
-use super::clip::{load_quat, load_vec3, Channel, RotationPath, SoaClip, SoaCursor, CONSTANT};
+use super::clip::{Channel, RotationPath, SampleKeys, SoaClip, SoaCursor, CONSTANT};
 use super::pose::{SoaQuat, SoaTransform, SoaVec3, LANES};
 use super::simd::sqrt4;
 use super::SimdLevel;
@@ -116,8 +116,14 @@ fn nlerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
         z: a.z + (b.z - a.z) * alpha,
         w: a.w + (b.w - a.w) * alpha,
     };
-    let inv_len = Vec4::ONE / sqrt4(q.dot(&q));
-    q.scaled(inv_len)
+    // Divided, as glam's `normalize` divides (bit-identical to the scalar nlerp).
+    let len = sqrt4(q.dot(&q));
+    SoaQuat {
+        x: q.x / len,
+        y: q.y / len,
+        z: q.z / len,
+        w: q.w / len,
+    }
 }
 
 /// `slerp_shortest` on four lanes whose cosines are all ≥ 1/√2 (keys in one hemisphere).
@@ -137,13 +143,16 @@ fn polynomial_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4, k: &SlerpCoefficient
         w: Vec4::select(near, a.w + (b.w - a.w) * alpha, a.w * wa + b.w * wb),
     };
     let len2 = lerped.dot(&lerped);
-    // nlerp divides by the length; slerp takes one Newton step of 1/|q|.
-    let factor = Vec4::select(
-        near,
-        Vec4::ONE / sqrt4(len2),
-        Vec4::splat(1.5) - Vec4::splat(0.5) * len2,
-    );
-    lerped.scaled(factor)
+    // nlerp divides by the length (as glam's `normalize`); slerp takes one Newton step of
+    // 1/|q|.
+    let divisor = Vec4::select(near, sqrt4(len2), Vec4::ONE);
+    let factor = Vec4::select(near, Vec4::ONE, Vec4::splat(1.5) - Vec4::splat(0.5) * len2);
+    SoaQuat {
+        x: lerped.x / divisor * factor,
+        y: lerped.y / divisor * factor,
+        z: lerped.z / divisor * factor,
+        w: lerped.w / divisor * factor,
+    }
 }
 
 /// Trigonometric slerp, lane by lane (keys more than 90° apart: rare in sampled motion).
@@ -158,17 +167,18 @@ fn trigonometric_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
 
 #[inline(always)]
 fn vec3_channel(
+    clip: &SoaClip,
     channel: &Channel,
-    k0: &[Vec4],
-    k1: &[Vec4],
+    k0: &SampleKeys,
+    k1: &SampleKeys,
     alpha: Vec4,
     constant: &SoaVec3,
 ) -> SoaVec3 {
     if channel.offset == CONSTANT {
         *constant
     } else {
-        let a = load_vec3(k0, channel.offset);
-        a.lerp(&load_vec3(k1, channel.offset), alpha * channel.lerp_lanes)
+        let a = clip.load_vec3(channel, k0);
+        a.lerp(&clip.load_vec3(channel, k1), alpha * channel.lerp_lanes)
     }
 }
 
@@ -214,9 +224,7 @@ unsafe fn sample_soa_avx(
 #[inline(always)]
 fn sample_soa_body(clip: &SoaClip, cursor: &mut SoaCursor, time: f32, output: &mut [SoaTransform]) {
     let at = clip.locate(time, cursor);
-    let stride = clip.stride;
-    let k0 = &clip.keys[at.s0 * stride..(at.s0 + 1) * stride];
-    let k1 = &clip.keys[at.s1 * stride..(at.s1 + 1) * stride];
+    let (k0, k1) = (clip.sample_keys(at.s0), clip.sample_keys(at.s1));
     let alpha = Vec4::splat(at.alpha);
     let coefficients = SlerpCoefficients::new(at.alpha);
     let groups = clip
@@ -230,7 +238,7 @@ fn sample_soa_body(clip: &SoaClip, cursor: &mut SoaCursor, time: f32, output: &m
         out.rotation = if r.offset == CONSTANT {
             constant.rotation
         } else {
-            let (a, b) = (load_quat(k0, r.offset), load_quat(k1, r.offset));
+            let (a, b) = (clip.load_quat(r, &k0), clip.load_quat(r, &k1));
             let alpha = alpha * r.lerp_lanes;
             match path {
                 RotationPath::Nlerp => nlerp4(&a, &b, alpha),
@@ -238,8 +246,15 @@ fn sample_soa_body(clip: &SoaClip, cursor: &mut SoaCursor, time: f32, output: &m
                 RotationPath::Trigonometric => trigonometric_slerp4(&a, &b, alpha),
             }
         };
-        out.translation = vec3_channel(&layout.translation, k0, k1, alpha, &constant.translation);
-        out.scale = vec3_channel(&layout.scale, k0, k1, alpha, &constant.scale);
+        out.translation = vec3_channel(
+            clip,
+            &layout.translation,
+            &k0,
+            &k1,
+            alpha,
+            &constant.translation,
+        );
+        out.scale = vec3_channel(clip, &layout.scale, &k0, &k1, alpha, &constant.scale);
     }
 }
 
@@ -259,9 +274,6 @@ pub fn sample_soa_reference(
     }
     check_len("SoA reference output", clip.joint_count(), output.len())?;
     let at = clip.locate(time, cursor);
-    let stride = clip.stride;
-    let key =
-        |s: usize, offset: u32, c: usize, i: usize| clip.keys[s * stride + offset as usize + c][i];
     for (j, out) in output.iter_mut().enumerate().take(clip.joint_count()) {
         let (g, i) = (j / LANES, j % LANES);
         let (layout, constant) = (&clip.groups[g], clip.constant[g].lane(i));
@@ -270,26 +282,25 @@ pub fn sample_soa_reference(
             constant.rotation
         } else {
             let q = |s| {
-                glam::Quat::from_xyzw(
-                    key(s, r.offset, 0, i),
-                    key(s, r.offset, 1, i),
-                    key(s, r.offset, 2, i),
-                    key(s, r.offset, 3, i),
-                )
+                let c = |k| clip.lane_component(r, s, k, i, 4);
+                glam::Quat::from_xyzw(c(0), c(1), c(2), c(3))
             };
             let alpha = at.alpha * r.lerp_lanes[i];
-            slerp_shortest(q(at.s0), q(at.s1), alpha)
+            if alpha == 0.0 {
+                // A lane that holds (STEP, or exactly on a sample) returns its key,
+                // normalized, as the kernel does (slerp at 0 is the same up to rounding).
+                q(at.s0).normalize()
+            } else {
+                slerp_shortest(q(at.s0), q(at.s1), alpha)
+            }
         };
         let v3 = |ch: &Channel, fallback: glam::Vec3| {
             if ch.offset == CONSTANT {
                 fallback
             } else {
                 let v = |s| {
-                    glam::Vec3::new(
-                        key(s, ch.offset, 0, i),
-                        key(s, ch.offset, 1, i),
-                        key(s, ch.offset, 2, i),
-                    )
+                    let c = |k| clip.lane_component(ch, s, k, i, 3);
+                    glam::Vec3::new(c(0), c(1), c(2))
                 };
                 let (a, b) = (v(at.s0), v(at.s1));
                 a + (b - a) * (at.alpha * ch.lerp_lanes[i])

@@ -149,12 +149,27 @@ fn pose_values(p: &[Transform]) -> Vec<f32> {
         .collect()
 }
 
-/// Kernel vs the lane-by-lane reference on the same SoaClip, and local-to-model of both.
+/// Kernel vs the lane-by-lane reference on the same SoaClip (lossless, and with every
+/// channel 16-bit), and local-to-model of both.
 fn check_clip(seed: u64, joints: usize, spread: f32) {
     let mut rng = Lcg(seed);
     let skel = skeleton(joints, &mut rng);
     let clip = clip(joints, &mut rng, spread);
-    let soa = SoaClip::from_clip(&clip, &skel).unwrap();
+    let lossless = SoaClip::from_clip(&clip, &skel).unwrap();
+    let everything = crate::compress::CompressionSettings {
+        error_threshold_cm: 1e9,
+        ..Default::default()
+    };
+    let (quantized, report) = lossless.quantized(&skel, &everything).unwrap();
+    assert_eq!(report.quantized, report.channels);
+    for soa in [lossless, quantized] {
+        check_layout(seed, &skel, &clip, &soa, &mut rng);
+    }
+}
+
+fn check_layout(seed: u64, skel: &Skeleton, clip: &Clip, soa: &SoaClip, rng: &mut Lcg) {
+    let joints = skel.joint_count();
+    let (mut worst_pose, mut worst_model) = (0.0f32, 0.0f32);
     let mut out = vec![SoaTransform::IDENTITY; soa.group_count()];
     let mut aos = vec![Transform::IDENTITY; joints];
     let mut reference = vec![Transform::IDENTITY; joints];
@@ -168,15 +183,20 @@ fn check_clip(seed: u64, joints: usize, spread: f32) {
         } else {
             rng.next() * (clip.duration + 0.2) - 0.1
         };
-        sample_soa(&soa, &mut c1, t, &mut out);
-        sample_soa_reference(&soa, &mut c2, t, &mut reference).unwrap();
+        sample_soa(soa, &mut c1, t, &mut out);
+        sample_soa_reference(soa, &mut c2, t, &mut reference).unwrap();
         from_soa(&out, &mut aos);
         let e = rel_err(&pose_values(&aos), &pose_values(&reference));
+        worst_pose = worst_pose.max(e);
         assert!(e <= 1e-6, "seed {seed} t {t}: pose error {e:e}");
         soa_local_to_model(skel.parents(), &out, Mat4::IDENTITY, &mut fast_model);
         local_to_model(skel.parents(), &reference, Mat4::IDENTITY, &mut ref_model);
         let e = mat_err(&fast_model, &ref_model);
+        worst_model = worst_model.max(e);
         assert!(e <= 1e-6, "seed {seed} t {t}: model error {e:e}");
+    }
+    if worst_pose > 0.0 || worst_model > 0.0 {
+        eprintln!("seed {seed}: pose {worst_pose:e}, model {worst_model:e}");
     }
 }
 
