@@ -26,18 +26,22 @@
 //!
 //! Summation order and fused multiply-adds differ from the reference, so results agree
 //! with it to rounding, not bit for bit: the tests hold every component within
-//! `1e-6 · max(1, |reference|)`. One difference in kind: a block blends every joint any
-//! of its vertices uses, with weight 0 for the others, so a non-finite palette matrix
-//! (which the reference would only spread to the vertices that use it) also turns the
-//! other vertices of its blocks to NaN. Palettes are expected to be finite.
+//! `1e-6 · max(1, ‖reference‖)` (the reference vector's length: a component's rounding is
+//! on the scale of the whole vector). Differences in kind:
+//! - a block blends every joint any of its vertices uses, with weight 0 for the others,
+//!   so a non-finite palette matrix (which the reference spreads only to the vertices that
+//!   use it) also turns the other vertices of its blocks to NaN. Palettes are expected to
+//!   be finite;
+//! - the AVX2 kernel normalizes with the `rsqrt` estimate and one Newton step (about 2e-7
+//!   relative), and gives zero for normals shorter than 1.1e-19 before normalization
+//!   (only degenerate matrices make them), where the reference still normalizes.
 //!
 //! # Kernels
 //!
-//! On x86-64 an AVX2+FMA kernel (8 lanes in one `__m256`) is chosen at run time with
-//! `is_x86_feature_detected!`; otherwise (and on other targets) a portable kernel over
-//! `[f32; 8]` arrays that the compiler vectorizes for the baseline (SSE2 on x86-64, NEON on
-//! aarch64). Both share one generic block kernel, so they compute the same expressions;
-//! only the FMA contraction differs.
+//! [`SkinKernel`]: AVX2+FMA (8 lanes in one `__m256`), chosen at run time with
+//! `is_x86_feature_detected!`; SSE2 (two `__m128`, x86-64's baseline, exact `1/√` like the
+//! reference); and a portable kernel over two `glam::Vec4` for other targets. All share
+//! one generic block kernel, so they compute the same expressions.
 
 use crate::local_to_model::{check_len, JobError};
 use crate::mesh::Influences;
