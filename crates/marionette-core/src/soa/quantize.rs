@@ -176,8 +176,8 @@ impl SoaClip {
         let (mut stride, mut qstride) = (0usize, 0usize);
         out.ranges.clear();
         // New offsets, and each quantized channel's range.
-        for g in 0..self.groups.len() {
-            for c in 0..3 {
+        for (g, keep) in keep_f32.iter().enumerate() {
+            for (c, &keep) in keep.iter().enumerate() {
                 let width = if c == 0 { 4 } else { 3 };
                 let src = *self.channel(g, c);
                 if src.offset == CONSTANT {
@@ -188,7 +188,7 @@ impl SoaClip {
                     1 => &mut out.groups[g].translation,
                     _ => &mut out.groups[g].scale,
                 };
-                if keep_f32[g][c] {
+                if keep {
                     dst.offset = stride as u32;
                     stride += width;
                     continue;
