@@ -1,9 +1,10 @@
 //! `marionette bench`: the runtime's stages timed on the user's own asset.
 //!
 //! Every stage is timed on the SIMD runtime path (`ns_per_character`: the clip laid out as a
-//! `SoaClip`, SoA sampling, blending and local-to-model, affine palette products) and on the
-//! scalar reference path (`scalar_ns_per_character`: `SamplingJob` on the source clip,
-//! `lerp_poses`, `local_to_model`, `Skin::skinning_matrices`).
+//! `SoaClip`, SoA sampling, blending and local-to-model, affine palette products,
+//! `SkinningStreams` vertex skinning) and on the scalar reference path
+//! (`scalar_ns_per_character`: `SamplingJob` on the source clip, `lerp_poses`,
+//! `local_to_model`, `Skin::skinning_matrices`, `skin_vertices`).
 //!
 //! Stage definitions (per character, one thread):
 //! - `sample_forward`: one clip sampled with its time advanced 1/60 s per call, looping;
@@ -27,6 +28,7 @@ use marionette_core::compress::{
 use marionette_core::crowd::Crowd;
 use marionette_core::local_to_model::local_to_model;
 use marionette_core::skin::skin_vertices;
+use marionette_core::skin_simd::SkinningStreams;
 use marionette_core::soa::{
     lerp_soa_poses, sample_soa, soa_local_to_model, AffinePalette, SoaClip, SoaCursor, SoaTransform,
 };
@@ -222,6 +224,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         );
     });
     let (mut skinning_matrices, mut skin_ns, mut skin_joints, mut vertices) = (0.0, 0.0, 0, 0);
+    let mut fast_skin_ns = 0.0;
     if let Some(skin) = model.skins.first() {
         skin_joints = skin.joints.len();
         let mut palette = vec![Mat4::IDENTITY; skin_joints];
@@ -257,6 +260,23 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
                 for ((p, n), (op, on)) in prims.iter().zip(&normals).zip(outs.iter_mut()) {
                     let inf = p.influences.as_ref().expect("filtered");
                     skin_vertices(&palette, inf, &p.positions, Some(n), op, Some(on))
+                        .expect("sizes");
+                }
+                black_box(&outs);
+            });
+            // The SIMD path: influences prepared once as 8-vertex streams.
+            let streams: Vec<SkinningStreams> = prims
+                .iter()
+                .map(|p| SkinningStreams::new(p.influences.as_ref().expect("filtered")))
+                .collect();
+            fast_skin_ns = median_ns(|| {
+                for (((p, n), (op, on)), st) in prims
+                    .iter()
+                    .zip(&normals)
+                    .zip(outs.iter_mut())
+                    .zip(&streams)
+                {
+                    st.skin(&palette, &p.positions, Some(n), op, Some(on))
                         .expect("sizes");
                 }
                 black_box(&outs);
@@ -380,7 +400,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             blend2: soa_blend2,
             local_to_model: soa_l2m,
             skinning_matrices: soa_palette_ns,
-            skin_vertices: skin_ns,
+            skin_vertices: fast_skin_ns,
         },
         scalar_ns_per_character: Stages {
             sample_forward,
