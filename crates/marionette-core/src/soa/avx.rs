@@ -6,6 +6,7 @@
 //! multiplies and nine adds. Every helper carries the target features itself (rather than
 //! being a closure), so that it inlines into its AVX2 callers.
 
+use super::pose::SoaTransform;
 use glam::{Mat4, Vec4};
 use std::arch::x86_64::*;
 
@@ -66,5 +67,94 @@ pub(crate) unsafe fn affine_palette_avx(
     for ((out, &j), ibm) in palette.iter_mut().zip(joints).zip(inverse_bind) {
         let (c01, c23) = load_pairs(ibm);
         mul_affine_avx(&model[j as usize], c01, c23, out);
+    }
+}
+
+/// `SoaTransform` fields as `f32` offsets: translation x, y, z, rotation x, y, z, w, scale
+/// x, y, z, four lanes each (`#[repr(C)]` of ten `Vec4`s, no padding).
+const FIELDS: usize = 10;
+const _: () = assert!(std::mem::size_of::<SoaTransform>() == FIELDS * 16);
+
+/// Field `k` of groups `g` (low half) and `g + 1` (high half).
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn load_field_pair(pair: &[SoaTransform], k: usize) -> __m256 {
+    let base = pair.as_ptr().cast::<f32>();
+    _mm256_loadu2_m128(base.add(4 * FIELDS + 4 * k), base.add(4 * k))
+}
+
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn store_field_pair(pair: &mut [SoaTransform], k: usize, v: __m256) {
+    let base = pair.as_mut_ptr().cast::<f32>();
+    _mm256_storeu2_m128(base.add(4 * FIELDS + 4 * k), base.add(4 * k), v);
+}
+
+/// [`super::lerp_soa_kernel`] on pairs of groups, eight joints per instruction, with the
+/// same operations in the same order (no fused multiply-adds): bit-identical results.
+///
+/// # Safety
+/// The CPU must support AVX2; `a`, `b` and `out` hold the same even number of groups.
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn lerp_pairs_avx(
+    a: &[SoaTransform],
+    b: &[SoaTransform],
+    weight_b: f32,
+    out: &mut [SoaTransform],
+) {
+    let (wa, wb) = (_mm256_set1_ps(1.0 - weight_b), _mm256_set1_ps(weight_b));
+    let sign = _mm256_set1_ps(-0.0);
+    for ((x, y), o) in a
+        .chunks_exact(2)
+        .zip(b.chunks_exact(2))
+        .zip(out.chunks_exact_mut(2))
+    {
+        let lerp = |k: usize| {
+            _mm256_add_ps(
+                _mm256_mul_ps(load_field_pair(x, k), wa),
+                _mm256_mul_ps(load_field_pair(y, k), wb),
+            )
+        };
+        for k in [0, 1, 2, 7, 8, 9] {
+            store_field_pair(o, k, lerp(k));
+        }
+        let qa = [3, 4, 5, 6].map(|k| load_field_pair(x, k));
+        let qb = [3, 4, 5, 6].map(|k| load_field_pair(y, k));
+        let dot = |p: &[__m256; 4], q: &[__m256; 4]| {
+            _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(p[0], q[0]), _mm256_mul_ps(p[2], q[2])),
+                _mm256_add_ps(_mm256_mul_ps(p[1], q[1]), _mm256_mul_ps(p[3], q[3])),
+            )
+        };
+        // Flip b into a's hemisphere by the dot product's sign bit.
+        let flip = _mm256_and_ps(dot(&qa, &qb), sign);
+        let q: [__m256; 4] = std::array::from_fn(|c| {
+            _mm256_add_ps(
+                _mm256_mul_ps(qa[c], wa),
+                _mm256_mul_ps(_mm256_xor_ps(qb[c], flip), wb),
+            )
+        });
+        let len = _mm256_sqrt_ps(dot(&q, &q));
+        let ok = _mm256_and_ps(
+            _mm256_cmp_ps::<_CMP_GT_OQ>(len, _mm256_set1_ps(1e-12)),
+            _mm256_cmp_ps::<_CMP_LT_OQ>(len, _mm256_set1_ps(f32::INFINITY)),
+        );
+        for c in 0..4 {
+            store_field_pair(o, 3 + c, _mm256_div_ps(q[c], len));
+        }
+        if _mm256_movemask_ps(ok) != 0xFF {
+            // Degenerate lanes keep a's rotation, as the scalar blend does.
+            degenerate_pair(x, o, _mm256_movemask_ps(ok));
+        }
+    }
+}
+
+#[cold]
+fn degenerate_pair(a: &[SoaTransform], out: &mut [SoaTransform], ok_mask: i32) {
+    for lane in 0..8 {
+        if ok_mask & (1 << lane) == 0 {
+            let (g, i) = (lane / 4, lane % 4);
+            out[g].rotation.set_lane(i, a[g].rotation.lane(i));
+        }
     }
 }

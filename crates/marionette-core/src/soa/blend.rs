@@ -2,6 +2,7 @@
 
 use super::pose::{SoaQuat, SoaTransform, SoaVec3};
 use super::simd::{flip_sign_where_negative, sqrt4};
+use super::SimdLevel;
 use crate::blend::BlendError;
 use glam::Vec4;
 
@@ -23,9 +24,22 @@ pub fn lerp_soa_poses(
     Ok(())
 }
 
-/// The kernel of [`lerp_soa_poses`] (weight checked by the caller; extra groups ignored).
+/// The kernel of [`lerp_soa_poses`] (weight checked by the caller; extra groups ignored),
+/// on this CPU's best [`SimdLevel`].
 #[inline]
 pub fn lerp_soa_kernel(
+    a: &[SoaTransform],
+    b: &[SoaTransform],
+    weight_b: f32,
+    out: &mut [SoaTransform],
+) {
+    lerp_soa_at(SimdLevel::detect(), a, b, weight_b, out);
+}
+
+/// [`lerp_soa_kernel`] on a chosen level (unsupported levels fall back to the baseline);
+/// every level gives the same bits.
+pub fn lerp_soa_at(
+    level: SimdLevel,
     a: &[SoaTransform],
     b: &[SoaTransform],
     weight_b: f32,
@@ -39,6 +53,21 @@ pub fn lerp_soa_kernel(
         out[..a.len()].copy_from_slice(&b[..a.len()]);
         return;
     }
+    let n = a.len().min(b.len()).min(out.len());
+    let (a, b, out) = (&a[..n], &b[..n], &mut out[..n]);
+    #[cfg(target_arch = "x86_64")]
+    let (a, b, out) = if level.supported_or_baseline() == SimdLevel::Avx2Fma {
+        // Pairs of groups eight lanes at a time; an odd last group below.
+        let pairs = n / 2 * 2;
+        // SAFETY: the CPU supports AVX2 (detected); the slices hold `pairs` groups each.
+        unsafe {
+            super::avx::lerp_pairs_avx(&a[..pairs], &b[..pairs], weight_b, &mut out[..pairs])
+        };
+        (&a[pairs..], &b[pairs..], &mut out[pairs..])
+    } else {
+        (a, b, out)
+    };
+    let _ = level;
     let (wa, wb) = (Vec4::splat(1.0 - weight_b), Vec4::splat(weight_b));
     let lerp3 = |x: &SoaVec3, y: &SoaVec3| SoaVec3 {
         x: x.x * wa + y.x * wb,

@@ -28,7 +28,7 @@ mod simd_level;
 #[cfg(test)]
 mod tests;
 
-pub use blend::{lerp_soa_kernel, lerp_soa_poses};
+pub use blend::{lerp_soa_at, lerp_soa_kernel, lerp_soa_poses};
 pub use clip::{SoaClip, SoaClipError, SoaCursor, CUBIC_SUBDIVISIONS, MAX_SOA_SAMPLES};
 pub use local_to_model::{soa_local_to_model, SoaLocalToModelJob};
 pub use palette::{
@@ -36,5 +36,5 @@ pub use palette::{
 };
 pub use pose::{from_soa, group_count, to_soa, SoaQuat, SoaTransform, SoaVec3, LANES};
 pub use quantize::QuantizationReport;
-pub use sample::{sample_soa, sample_soa_reference, SoaSamplingJob};
+pub use sample::{sample_soa, sample_soa_at, sample_soa_reference, SoaSamplingJob};
 pub use simd_level::SimdLevel;

@@ -183,7 +183,9 @@ fn check_layout(seed: u64, skel: &Skeleton, clip: &Clip, soa: &SoaClip, rng: &mu
         } else {
             rng.next() * (clip.duration + 0.2) - 0.1
         };
-        sample_soa(soa, &mut c1, t, &mut out);
+        // Every level against the reference (levels this CPU lacks run the baseline).
+        let level = [SimdLevel::Baseline, SimdLevel::Avx2Fma][step % 2];
+        sample_soa_at(level, soa, &mut c1, t, &mut out);
         sample_soa_reference(soa, &mut c2, t, &mut reference).unwrap();
         from_soa(&out, &mut aos);
         let e = rel_err(&pose_values(&aos), &pose_values(&reference));
@@ -276,12 +278,14 @@ proptest! {
         let (mut sa, mut sb) = (vec![SoaTransform::IDENTITY; group_count(joints)], vec![SoaTransform::IDENTITY; group_count(joints)]);
         to_soa(&a, &mut sa);
         to_soa(&b, &mut sb);
-        let mut so = sa.clone();
-        lerp_soa_poses(&sa, &sb, w, &mut so).unwrap();
-        let mut got = a.clone();
-        from_soa(&so, &mut got);
-        let e = rel_err(&pose_values(&got), &pose_values(&expected));
-        prop_assert!(e <= 1e-6, "blend error {e:e}");
+        for level in [SimdLevel::Baseline, SimdLevel::Avx2Fma] {
+            let mut so = sa.clone();
+            lerp_soa_at(level, &sa, &sb, w, &mut so);
+            let mut got = a.clone();
+            from_soa(&so, &mut got);
+            let e = rel_err(&pose_values(&got), &pose_values(&expected));
+            prop_assert!(e <= 1e-6, "{level:?} blend error {e:e}");
+        }
     }
 }
 
