@@ -36,5 +36,5 @@ pub use palette::{
 };
 pub use pose::{from_soa, group_count, to_soa, SoaQuat, SoaTransform, SoaVec3, LANES};
 pub use quantize::QuantizationReport;
-pub use sample::{sample_soa, sample_soa_at, sample_soa_reference, SoaSamplingJob};
+pub use sample::{sample_soa, sample_soa_reference, SoaSamplingJob};
 pub use simd_level::SimdLevel;

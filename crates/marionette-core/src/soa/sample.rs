@@ -7,7 +7,6 @@
 use super::clip::{Channel, RotationPath, SampleKeys, SoaClip, SoaCursor, CONSTANT};
 use super::pose::{SoaQuat, SoaTransform, SoaVec3, LANES};
 use super::simd::sqrt4;
-use super::SimdLevel;
 use crate::local_to_model::{check_len, JobError};
 use crate::sampling::slerp_shortest;
 use crate::transform::Transform;
@@ -184,40 +183,11 @@ fn vec3_channel(
 
 /// The SoA sampling kernel: `output` must hold at least `clip.group_count()` groups (the
 /// job checks). Allocates nothing.
+///
+/// (An AVX2 build of this kernel, and one interpolating two groups' rotations eight lanes
+/// at a time, measured no faster on ozz's data: the time goes to loads, stores and
+/// per-group branches more than to arithmetic. See BENCHMARKS.md.)
 pub fn sample_soa(clip: &SoaClip, cursor: &mut SoaCursor, time: f32, output: &mut [SoaTransform]) {
-    sample_soa_at(SimdLevel::detect(), clip, cursor, time, output);
-}
-
-/// [`sample_soa`] on a chosen level: [`SimdLevel::Avx2Fma`] runs the same code compiled
-/// for AVX2 (three-operand VEX instructions: no register copies); unsupported levels fall
-/// back to the baseline. The results are identical.
-pub fn sample_soa_at(
-    level: SimdLevel,
-    clip: &SoaClip,
-    cursor: &mut SoaCursor,
-    time: f32,
-    output: &mut [SoaTransform],
-) {
-    #[cfg(target_arch = "x86_64")]
-    if level.supported_or_baseline() == SimdLevel::Avx2Fma {
-        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-        unsafe { sample_soa_avx(clip, cursor, time, output) };
-        return;
-    }
-    let _ = level;
-    sample_soa_body(clip, cursor, time, output);
-}
-
-/// # Safety
-/// The CPU must support AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn sample_soa_avx(
-    clip: &SoaClip,
-    cursor: &mut SoaCursor,
-    time: f32,
-    output: &mut [SoaTransform],
-) {
     sample_soa_body(clip, cursor, time, output);
 }
 

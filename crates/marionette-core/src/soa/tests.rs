@@ -183,9 +183,7 @@ fn check_layout(seed: u64, skel: &Skeleton, clip: &Clip, soa: &SoaClip, rng: &mu
         } else {
             rng.next() * (clip.duration + 0.2) - 0.1
         };
-        // Every level against the reference (levels this CPU lacks run the baseline).
-        let level = [SimdLevel::Baseline, SimdLevel::Avx2Fma][step % 2];
-        sample_soa_at(level, soa, &mut c1, t, &mut out);
+        sample_soa(soa, &mut c1, t, &mut out);
         sample_soa_reference(soa, &mut c2, t, &mut reference).unwrap();
         from_soa(&out, &mut aos);
         let e = rel_err(&pose_values(&aos), &pose_values(&reference));
