@@ -139,8 +139,8 @@ pub(crate) unsafe fn lerp_pairs_avx(
             _mm256_cmp_ps::<_CMP_GT_OQ>(len, _mm256_set1_ps(1e-12)),
             _mm256_cmp_ps::<_CMP_LT_OQ>(len, _mm256_set1_ps(f32::INFINITY)),
         );
-        for c in 0..4 {
-            store_field_pair(o, 3 + c, _mm256_div_ps(q[c], len));
+        for (c, v) in q.iter().enumerate() {
+            store_field_pair(o, 3 + c, _mm256_div_ps(*v, len));
         }
         if _mm256_movemask_ps(ok) != 0xFF {
             // Degenerate lanes keep a's rotation, as the scalar blend does.
