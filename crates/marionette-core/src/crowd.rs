@@ -14,6 +14,7 @@
 
 use crate::local_to_model::JobError;
 use crate::model::Model;
+use crate::soa::simd::{store_fence, stream_copy};
 use crate::soa::{
     affine_palette_kernel, inverse_binds_are_affine, lerp_soa_kernel, sample_soa,
     soa_local_to_model, SoaClip, SoaCursor, SoaTransform,
@@ -27,6 +28,7 @@ struct Worker {
     pose_b: Vec<SoaTransform>,
     blended: Vec<SoaTransform>,
     model: Vec<Mat4>,
+    palette: Vec<Mat4>,
 }
 
 /// A crowd of characters of one model, each blending the same two clips with its own
@@ -104,6 +106,7 @@ impl Crowd {
                 pose_b: vec![SoaTransform::IDENTITY; groups],
                 blended: vec![SoaTransform::IDENTITY; groups],
                 model: vec![Mat4::IDENTITY; n],
+                palette: vec![Mat4::IDENTITY; palette_len],
             })
             .collect();
         // Golden-ratio spread: phases and weights that differ per character.
@@ -193,9 +196,16 @@ impl Crowd {
                             *o = w.model[j as usize] * *ibm;
                         }
                     } else {
-                        affine_palette_kernel(&skin.joints, &skin.inverse_bind, &w.model, out);
+                        affine_palette_kernel(
+                            &skin.joints,
+                            &skin.inverse_bind,
+                            &w.model,
+                            &mut w.palette,
+                        );
+                        stream_copy(out, &w.palette);
                     }
                 }
+                store_fence();
             });
     }
 }

@@ -362,3 +362,48 @@ fn quantized_soa_clips_stay_within_the_compression_threshold() {
         }
     }
 }
+
+#[test]
+fn crowd_palettes_match_the_scalar_pipeline() {
+    use marionette_core::crowd::Crowd;
+    for (path, a, b) in [("gltf/Fox.glb", 1usize, 2usize), ("peer/arnaud.glb", 0, 0)] {
+        let model = load(path);
+        let mut crowd = Crowd::new(&model, a, b, 0, 37, 4).unwrap();
+        let (ca, cb) = (&model.clips[a], &model.clips[b]);
+        let skin = &model.skins[0];
+        let n = model.skeleton.joint_count();
+        let mut worst = 0.0f64;
+        for frame in 0..5 {
+            crowd.update(&model, 1.0 / 60.0 + frame as f32 * 0.37);
+            for i in 0..crowd.len() {
+                let (u, w) = crowd.phase_and_weight(i);
+                let sample = |clip: &Clip, t: f32| {
+                    let mut buffers = model.pose_buffers();
+                    SamplingJob {
+                        clip,
+                        context: &mut SamplingContext::new(clip),
+                        time: t,
+                        local: &mut buffers.local,
+                        weights: &mut buffers.weights,
+                        weight_offsets: model.weight_offsets(),
+                    }
+                    .run()
+                    .unwrap();
+                    buffers.local
+                };
+                let (pa, pb) = (sample(ca, u * ca.duration), sample(cb, u * cb.duration));
+                let mut blended = pa.clone();
+                lerp_poses(&pa, &pb, w, &mut blended).unwrap();
+                let mut m = vec![Mat4::IDENTITY; n];
+                local_to_model(model.skeleton.parents(), &blended, Mat4::IDENTITY, &mut m);
+                let mut palette = vec![Mat4::IDENTITY; skin.joints.len()];
+                skin.skinning_matrices(&m, &mut palette).unwrap();
+                let as64 = |m: &[Mat4]| m.iter().map(|m| m.as_dmat4()).collect::<Vec<_>>();
+                let e = mat_diff(crowd.palette(i), &as64(&palette)) / magnitude(&as64(&m));
+                assert!(e <= 1e-6, "{path} character {i}: {e:e}");
+                worst = worst.max(e);
+            }
+        }
+        eprintln!("{path}: crowd palettes vs scalar pipeline {worst:.2e}");
+    }
+}

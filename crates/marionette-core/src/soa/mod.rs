@@ -23,7 +23,7 @@ mod palette;
 mod pose;
 mod quantize;
 mod sample;
-mod simd;
+pub(crate) mod simd;
 mod simd_level;
 #[cfg(test)]
 mod tests;
