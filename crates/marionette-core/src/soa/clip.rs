@@ -114,6 +114,10 @@ pub struct SoaClip {
     pub(crate) qkeys: Vec<u16>,
     /// Per quantized channel: minimums then steps, one `Vec4` (four lanes) per component.
     pub(crate) ranges: Vec<Vec4>,
+    /// Groups whose rotation changes over the clip.
+    pub(crate) animated_rotations: Vec<u32>,
+    /// Groups and channels (1 translation, 2 scale) whose vectors change over the clip.
+    pub(crate) animated_vectors: Vec<(u32, u8)>,
     /// Rotation path per (interval, group): `paths[interval * groups + g]`.
     pub(crate) paths: Vec<RotationPath>,
     /// Segments per second of the seek index.
@@ -324,6 +328,17 @@ impl SoaClip {
                 at.saturating_sub(1).min(intervals.saturating_sub(1)) as u32
             })
             .collect();
+        let layouts_ref = &layouts;
+        let animated = |c: fn(&GroupLayout) -> &Channel| {
+            (0..layouts_ref.len() as u32)
+                .filter(move |&g| c(&layouts_ref[g as usize]).offset != CONSTANT)
+        };
+        let animated_rotations = animated(|l| &l.rotation).collect();
+        let mut animated_vectors: Vec<(u32, u8)> = animated(|l| &l.translation)
+            .map(|g| (g, 1))
+            .chain(animated(|l| &l.scale).map(|g| (g, 2)))
+            .collect();
+        animated_vectors.sort_unstable();
         let mut soa = SoaClip {
             name: clip.name.clone(),
             duration: clip.duration,
@@ -336,6 +351,8 @@ impl SoaClip {
             qstride: 0,
             qkeys: Vec::new(),
             ranges: Vec::new(),
+            animated_rotations,
+            animated_vectors,
             paths: Vec::new(),
             index_rate,
             index,

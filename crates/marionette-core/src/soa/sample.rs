@@ -4,8 +4,8 @@
 //! joint with the scalar [`slerp_shortest`] and `Vec3` lerp, and is what tests hold the
 //! kernel to.
 
-use super::clip::{Channel, RotationPath, SampleKeys, SoaClip, SoaCursor, CONSTANT};
-use super::pose::{SoaQuat, SoaTransform, SoaVec3, LANES};
+use super::clip::{Channel, RotationPath, SoaClip, SoaCursor, CONSTANT};
+use super::pose::{SoaQuat, SoaTransform, LANES};
 use super::simd::sqrt4;
 use crate::local_to_model::{check_len, JobError};
 use crate::sampling::slerp_shortest;
@@ -164,23 +164,6 @@ fn trigonometric_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
     out
 }
 
-#[inline(always)]
-fn vec3_channel(
-    clip: &SoaClip,
-    channel: &Channel,
-    k0: &SampleKeys,
-    k1: &SampleKeys,
-    alpha: Vec4,
-    constant: &SoaVec3,
-) -> SoaVec3 {
-    if channel.offset == CONSTANT {
-        *constant
-    } else {
-        let a = clip.load_vec3(channel, k0);
-        a.lerp(&clip.load_vec3(channel, k1), alpha * channel.lerp_lanes)
-    }
-}
-
 /// The SoA sampling kernel: `output` must hold at least `clip.group_count()` groups (the
 /// job checks). Allocates nothing.
 ///
@@ -197,34 +180,36 @@ fn sample_soa_body(clip: &SoaClip, cursor: &mut SoaCursor, time: f32, output: &m
     let (k0, k1) = (clip.sample_keys(at.s0), clip.sample_keys(at.s1));
     let alpha = Vec4::splat(at.alpha);
     let coefficients = SlerpCoefficients::new(at.alpha);
-    let groups = clip
-        .groups
-        .iter()
-        .zip(&clip.constant)
-        .zip(clip.paths_from(at.s0))
-        .zip(output.iter_mut());
-    for (((layout, constant), path), out) in groups {
-        let r = &layout.rotation;
-        out.rotation = if r.offset == CONSTANT {
-            constant.rotation
-        } else {
-            let (a, b) = (clip.load_quat(r, &k0), clip.load_quat(r, &k1));
-            let alpha = alpha * r.lerp_lanes;
-            match path {
-                RotationPath::Nlerp => nlerp4(&a, &b, alpha),
-                RotationPath::Polynomial => polynomial_slerp4(&a, &b, alpha, &coefficients),
-                RotationPath::Trigonometric => trigonometric_slerp4(&a, &b, alpha),
-            }
+    // Everything that does not change (and the padding lanes) at once, then the animated
+    // channels only: no per-group branches on what is constant.
+    let output = &mut output[..clip.groups.len()];
+    output.copy_from_slice(&clip.constant);
+    let paths = clip.paths_from(at.s0);
+    for &g in &clip.animated_rotations {
+        let g = g as usize;
+        let r = &clip.groups[g].rotation;
+        let (a, b) = (clip.load_quat(r, &k0), clip.load_quat(r, &k1));
+        let alpha = alpha * r.lerp_lanes;
+        output[g].rotation = match paths[g] {
+            RotationPath::Nlerp => nlerp4(&a, &b, alpha),
+            RotationPath::Polynomial => polynomial_slerp4(&a, &b, alpha, &coefficients),
+            RotationPath::Trigonometric => trigonometric_slerp4(&a, &b, alpha),
         };
-        out.translation = vec3_channel(
-            clip,
-            &layout.translation,
-            &k0,
-            &k1,
-            alpha,
-            &constant.translation,
-        );
-        out.scale = vec3_channel(clip, &layout.scale, &k0, &k1, alpha, &constant.scale);
+    }
+    for &(g, which) in &clip.animated_vectors {
+        let (g, layout) = (g as usize, &clip.groups[g as usize]);
+        let ch = if which == 1 {
+            &layout.translation
+        } else {
+            &layout.scale
+        };
+        let a = clip.load_vec3(ch, &k0);
+        let v = a.lerp(&clip.load_vec3(ch, &k1), alpha * ch.lerp_lanes);
+        if which == 1 {
+            output[g].translation = v;
+        } else {
+            output[g].scale = v;
+        }
     }
 }
 
