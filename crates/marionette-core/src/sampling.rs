@@ -189,36 +189,38 @@ pub fn slerp_shortest(a: Quat, b: Quat, alpha: f32) -> Quat {
     q * (1.5 - 0.5 * len2)
 }
 
+/// Eberly's coefficients (n = 8): `u_i = 1 / (i (2i + 1))`, `v_i = i / (2i + 1)` for
+/// i = 1..7, the last term scaled by `MU`. Shared with the SoA sampler.
+pub(crate) const EBERLY_MU: f32 = 1.852_981_1;
+pub(crate) const EBERLY_U: [f32; 8] = [
+    1.0 / 3.0,
+    1.0 / 10.0,
+    1.0 / 21.0,
+    1.0 / 36.0,
+    1.0 / 55.0,
+    1.0 / 78.0,
+    1.0 / 105.0,
+    EBERLY_MU / 136.0,
+];
+pub(crate) const EBERLY_V: [f32; 8] = [
+    1.0 / 3.0,
+    2.0 / 5.0,
+    3.0 / 7.0,
+    4.0 / 9.0,
+    5.0 / 11.0,
+    6.0 / 13.0,
+    7.0 / 15.0,
+    EBERLY_MU * 8.0 / 17.0,
+];
+
 /// `sin(t·θ) / sin θ` for `cos θ = x ∈ [0, 1]`, `t ∈ [0, 1]` (Eberly 2011, n = 8).
 #[inline(always)]
 fn eberly_weight(t: f32, x: f32) -> f32 {
-    const MU: f32 = 1.852_981_1;
-    // u_i = 1 / (i (2i + 1)), v_i = i / (2i + 1) for i = 1..7; the last term is scaled by MU.
-    const U: [f32; 8] = [
-        1.0 / 3.0,
-        1.0 / 10.0,
-        1.0 / 21.0,
-        1.0 / 36.0,
-        1.0 / 55.0,
-        1.0 / 78.0,
-        1.0 / 105.0,
-        MU / 136.0,
-    ];
-    const V: [f32; 8] = [
-        1.0 / 3.0,
-        2.0 / 5.0,
-        3.0 / 7.0,
-        4.0 / 9.0,
-        5.0 / 11.0,
-        6.0 / 13.0,
-        7.0 / 15.0,
-        MU * 8.0 / 17.0,
-    ];
     let xm1 = x - 1.0;
     let t2 = t * t;
     let mut acc = 1.0f32;
     for i in (0..8).rev() {
-        acc = 1.0 + (U[i] * t2 - V[i]) * xm1 * acc;
+        acc = 1.0 + (EBERLY_U[i] * t2 - EBERLY_V[i]) * xm1 * acc;
     }
     t * acc
 }

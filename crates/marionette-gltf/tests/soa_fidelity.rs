@@ -19,7 +19,7 @@ use marionette_core::soa::{
     from_soa, lerp_soa_poses, sample_soa, sample_soa_reference, soa_local_to_model, AffinePalette,
     SoaClip, SoaCursor, SoaTransform,
 };
-use marionette_core::{Model, SamplingContext, SamplingJob, Transform};
+use marionette_core::{Model, PoseBuffers, SamplingContext, SamplingJob, Transform};
 
 fn load(path: &str) -> Model {
     let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets");
@@ -50,6 +50,26 @@ fn mat_diff(a: &[Mat4], b: &[DMat4]) -> f64 {
         .flat_map(|(x, y)| x.to_cols_array().into_iter().zip(y.to_cols_array()))
         .map(|(p, q)| (p as f64 - q).abs())
         .fold(0.0, f64::max)
+}
+
+/// The scalar reference sampler into `buffers` (the rest pose under unanimated joints).
+fn sample_scalar(
+    model: &Model,
+    clip: &Clip,
+    context: &mut SamplingContext,
+    time: f32,
+    buffers: &mut PoseBuffers,
+) {
+    SamplingJob {
+        clip,
+        context,
+        time,
+        local: &mut buffers.local,
+        weights: &mut buffers.weights,
+        weight_offsets: model.weight_offsets(),
+    }
+    .run()
+    .unwrap();
 }
 
 /// The times each clip is checked at: forward 60 Hz (looping), then pseudo-random.
@@ -164,16 +184,7 @@ fn check_clip(model: &Model, c: usize, label: &str) -> (f64, f64) {
     for t in times(clip.duration) {
         sample_soa(&soa, &mut c1, t, &mut pose);
         sample_soa_reference(&soa, &mut c2, t, &mut reference).unwrap();
-        SamplingJob {
-            clip,
-            context: &mut ctx,
-            time: t,
-            local: &mut scalar.local,
-            weights: &mut scalar.weights,
-            weight_offsets: model.weight_offsets(),
-        }
-        .run()
-        .unwrap();
+        sample_scalar(model, clip, &mut ctx, t, &mut scalar);
         soa_local_to_model(parents, &pose, Mat4::IDENTITY, &mut fast_m);
         local_to_model(parents, &scalar.local, Mat4::IDENTITY, &mut scalar_m);
         let e = mat_err(&fast_m, &scalar_m);
@@ -330,16 +341,7 @@ fn quantized_soa_clips_stay_within_the_compression_threshold() {
             let mut worst = 0.0f32;
             for t in times(clip.duration) {
                 sample_soa(&quantized, &mut cursor, t, &mut pose);
-                SamplingJob {
-                    clip,
-                    context: &mut ctx,
-                    time: t,
-                    local: &mut scalar.local,
-                    weights: &mut scalar.weights,
-                    weight_offsets: model.weight_offsets(),
-                }
-                .run()
-                .unwrap();
+                sample_scalar(&model, clip, &mut ctx, t, &mut scalar);
                 soa_local_to_model(model.skeleton.parents(), &pose, Mat4::IDENTITY, &mut fast_m);
                 local_to_model(
                     model.skeleton.parents(),
@@ -379,16 +381,13 @@ fn crowd_palettes_match_the_scalar_pipeline() {
                 let (u, w) = crowd.phase_and_weight(i);
                 let sample = |clip: &Clip, t: f32| {
                     let mut buffers = model.pose_buffers();
-                    SamplingJob {
+                    sample_scalar(
+                        &model,
                         clip,
-                        context: &mut SamplingContext::new(clip),
-                        time: t,
-                        local: &mut buffers.local,
-                        weights: &mut buffers.weights,
-                        weight_offsets: model.weight_offsets(),
-                    }
-                    .run()
-                    .unwrap();
+                        &mut SamplingContext::new(clip),
+                        t,
+                        &mut buffers,
+                    );
                     buffers.local
                 };
                 let (pa, pb) = (sample(ca, u * ca.duration), sample(cb, u * cb.duration));

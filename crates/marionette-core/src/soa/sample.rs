@@ -8,7 +8,7 @@ use super::clip::{Channel, RotationPath, SoaClip, SoaCursor, CONSTANT};
 use super::pose::{SoaQuat, SoaTransform, LANES};
 use super::simd::sqrt4;
 use crate::local_to_model::{check_len, JobError};
-use crate::sampling::slerp_shortest;
+use crate::sampling::{slerp_shortest, EBERLY_U as U, EBERLY_V as V};
 use crate::transform::Transform;
 use glam::Vec4;
 
@@ -47,29 +47,6 @@ impl SoaSamplingJob<'_> {
         Ok(())
     }
 }
-
-// Eberly's slerp coefficients, as in `sampling::eberly_weight` (n = 8, last term × MU).
-const MU: f32 = 1.852_981_1;
-const U: [f32; 8] = [
-    1.0 / 3.0,
-    1.0 / 10.0,
-    1.0 / 21.0,
-    1.0 / 36.0,
-    1.0 / 55.0,
-    1.0 / 78.0,
-    1.0 / 105.0,
-    MU / 136.0,
-];
-const V: [f32; 8] = [
-    1.0 / 3.0,
-    2.0 / 5.0,
-    3.0 / 7.0,
-    4.0 / 9.0,
-    5.0 / 11.0,
-    6.0 / 13.0,
-    7.0 / 15.0,
-    MU * 8.0 / 17.0,
-];
 
 /// Eberly's per-term coefficients `U[i]·t² − V[i]` for `t = α` and `t = 1 − α`, computed once
 /// per sampled time: every group interpolates with the same fraction (STEP lanes, which
