@@ -413,3 +413,14 @@ fn affine_palette_matches_4x4_products_at_every_level() {
     let bad = crate::skin::Skin::new("p".into(), joints, Some(projective), n).unwrap();
     assert!(AffinePalette::new(&bad).is_err());
 }
+
+#[test]
+fn runtime_data_is_send_and_sync() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<SoaClip>();
+    send_sync::<SoaTransform>();
+    send_sync::<SoaCursor>();
+    send_sync::<crate::crowd::Crowd>();
+    send_sync::<crate::skin_simd::SkinningStreams>();
+    send_sync::<crate::Model>();
+}
