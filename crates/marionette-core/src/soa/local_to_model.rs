@@ -38,6 +38,48 @@ impl SoaLocalToModelJob<'_> {
     }
 }
 
+/// Lane `I` of every element of `v`, as a vector (one `shufps`).
+#[inline(always)]
+fn splat_lane<const I: usize>(v: Vec4) -> Vec4 {
+    match I {
+        0 => v.xxxx(),
+        1 => v.yyyy(),
+        2 => v.zzzz(),
+        _ => v.wwww(),
+    }
+}
+
+/// Joint `4g + I`'s model matrix from its local elements `m[column][row]` (lane `I`).
+#[inline(always)]
+fn lane_products<const I: usize>(
+    g: usize,
+    m: &[[Vec4; 3]; 4],
+    parents: &[u32],
+    root: Mat4,
+    output: &mut [Mat4],
+) {
+    let j = g * LANES + I;
+    if j >= parents.len() {
+        return;
+    }
+    let p = parents[j];
+    if p == NO_PARENT {
+        let col = |k: usize| {
+            let [r0, r1, r2] = m[k].map(splat_lane::<I>);
+            Vec4::new(r0.x, r1.x, r2.x, if k == 3 { 1.0 } else { 0.0 })
+        };
+        output[j] = root * Mat4::from_cols(col(0), col(1), col(2), col(3));
+        return;
+    }
+    let pm = output[p as usize];
+    // The columns of `pm · local`, in `mul_affine`'s order.
+    let col = |k: usize| {
+        let [r0, r1, r2] = m[k].map(splat_lane::<I>);
+        pm.x_axis * r0 + pm.y_axis * r1 + pm.z_axis * r2
+    };
+    output[j] = Mat4::from_cols(col(0), col(1), col(2), col(3) + pm.w_axis);
+}
+
 /// `parent · local` for affine matrices (last rows (0, 0, 0, 1)), in the operation order of
 /// glam's `Affine3A` product.
 #[inline(always)]
@@ -73,22 +115,11 @@ pub fn soa_local_to_model(
             [(xz + wy) * s.z, (yz - wx) * s.z, (one - (xx + yy)) * s.z],
             [t.translation.x, t.translation.y, t.translation.z],
         ];
-        // Per joint: the four columns (transpose of each column's lanes).
-        let cols = m.map(|[r0, r1, r2]| Mat4::from_cols(r0, r1, r2, Vec4::ZERO).transpose());
-        for i in 0..LANES {
-            let j = g * LANES + i;
-            if j >= n {
-                break;
-            }
-            let c = |k: usize| cols[k].col(i);
-            let p = parents[j];
-            output[j] = if p == NO_PARENT {
-                let w = c(3) + Vec4::W;
-                root * Mat4::from_cols(c(0), c(1), c(2), w)
-            } else {
-                let pm = output[p as usize];
-                mul_affine(&pm, c(0), c(1), c(2), c(3))
-            };
-        }
+        // Per joint: its lane of every element, broadcast straight from the SoA rows (one
+        // shuffle each, no transposes).
+        lane_products::<0>(g, &m, parents, root, output);
+        lane_products::<1>(g, &m, parents, root, output);
+        lane_products::<2>(g, &m, parents, root, output);
+        lane_products::<3>(g, &m, parents, root, output);
     }
 }
