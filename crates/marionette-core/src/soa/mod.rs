@@ -2,9 +2,16 @@
 //! blending and local-to-model.
 //!
 //! Four joints share each `glam::Vec4` (SSE2 on x86_64, NEON on aarch64, scalar elsewhere;
-//! stable Rust, no `unsafe`). Every kernel here has a scalar counterpart that tests hold it
-//! to within 1e-6 relative: [`sample_soa_reference`], [`crate::blend::lerp_poses`],
-//! [`crate::local_to_model::local_to_model`].
+//! stable Rust). Where the CPU has AVX2 and FMA ([`SimdLevel::detect`], overridden by
+//! `MARIONETTE_SIMD=baseline`), palettes and blends process two columns or two groups per
+//! 256-bit register (`std::arch`, the only `unsafe` here). Every kernel has a scalar
+//! counterpart that tests hold it to, within 1e-6 relative (sampling, blending and
+//! local-to-model give its very bits): [`sample_soa_reference`],
+//! [`crate::blend::lerp_poses`], [`crate::local_to_model::local_to_model`],
+//! [`crate::Skin::skinning_matrices`].
+//!
+//! [`SoaClip::quantized`] stores 16-bit keys where the compression module's error metric
+//! allows (half the bytes, sampling 1.3× slower).
 //!
 //! ```text
 //! Clip ──SoaClip::from_clip──▶ SoaClip ──sample_soa──▶ [SoaTransform] ──lerp_soa_poses──▶
