@@ -31,6 +31,10 @@ use glam::Vec4;
 pub const CUBIC_SUBDIVISIONS: usize = 8;
 /// Most samples a `SoaClip` may hold (as the compressed format: 2^22).
 pub const MAX_SOA_SAMPLES: usize = 1 << 22;
+/// Most bytes of poses a `SoaClip` may lay out (samples × joints × 40 bytes): 1 GiB, so that
+/// a file with many distinct key times on a large skeleton is refused, not an out-of-memory
+/// abort.
+pub const MAX_SOA_BYTES: usize = 1 << 30;
 /// Stored offset of a channel that does not change over the clip.
 pub(crate) const CONSTANT: u32 = u32::MAX;
 
@@ -45,6 +49,13 @@ pub enum SoaClipError {
     },
     #[error("clip '{clip}': {samples} samples exceed the limit of {MAX_SOA_SAMPLES}")]
     TooManySamples { clip: String, samples: usize },
+    #[error("clip '{clip}': {samples} samples × {joints} joints need {bytes} bytes, over the limit of {MAX_SOA_BYTES}")]
+    TooLarge {
+        clip: String,
+        samples: usize,
+        joints: usize,
+        bytes: usize,
+    },
     #[error("clip '{clip}': duration {duration} s is not finite and non-negative")]
     BadDuration { clip: String, duration: f32 },
 }
@@ -198,6 +209,18 @@ impl SoaClip {
             return Err(SoaClipError::TooManySamples {
                 clip: clip.name.clone(),
                 samples: times.len(),
+            });
+        }
+        let bytes = times
+            .len()
+            .saturating_mul(joints)
+            .saturating_mul(std::mem::size_of::<Transform>());
+        if bytes > MAX_SOA_BYTES {
+            return Err(SoaClipError::TooLarge {
+                clip: clip.name.clone(),
+                samples: times.len(),
+                joints,
+                bytes,
             });
         }
         // Sample the joint tracks (not the weights) at every time, into AoS poses.

@@ -36,7 +36,9 @@ mod simd_level;
 mod tests;
 
 pub use blend::{lerp_soa_at, lerp_soa_kernel, lerp_soa_poses};
-pub use clip::{SoaClip, SoaClipError, SoaCursor, CUBIC_SUBDIVISIONS, MAX_SOA_SAMPLES};
+pub use clip::{
+    SoaClip, SoaClipError, SoaCursor, CUBIC_SUBDIVISIONS, MAX_SOA_BYTES, MAX_SOA_SAMPLES,
+};
 pub use local_to_model::{soa_local_to_model, SoaLocalToModelJob};
 pub use palette::{
     affine_palette_at, affine_palette_kernel, inverse_binds_are_affine, AffinePalette,

@@ -328,6 +328,21 @@ fn bad_input_is_a_typed_error() {
         SoaClip::from_clip(&clip, &skel),
         Err(SoaClipError::JointOutOfRange { .. })
     ));
+    // Many distinct key times on a large skeleton: refused before anything is laid out.
+    let big = skeleton(4000, &mut rng);
+    let times: Vec<f32> = (0..70_000).map(|i| i as f32 * 1e-3).collect();
+    let rotations = times.iter().map(|_| Quat::IDENTITY).collect();
+    let long = Clip::new(
+        "long",
+        Vec::new(),
+        vec![Track::new("r", 0, Interpolation::Linear, times, rotations, 1).unwrap()],
+        Vec::new(),
+        Vec::new(),
+    );
+    assert!(matches!(
+        SoaClip::from_clip(&long, &big),
+        Err(SoaClipError::TooLarge { .. })
+    ));
     let clip = self::clip(2, &mut rng, 1.0);
     let soa = SoaClip::from_clip(&clip, &skel).unwrap();
     let mut out = vec![];
