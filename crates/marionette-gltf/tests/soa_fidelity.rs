@@ -406,3 +406,60 @@ fn crowd_palettes_match_the_scalar_pipeline() {
         eprintln!("{path}: crowd palettes vs scalar pipeline {worst:.2e}");
     }
 }
+
+#[test]
+fn fast_skinning_matches_f64_skinning() {
+    use marionette_core::skin_simd::SkinningStreams;
+    for path in ["peer/arnaud.glb", "gltf/CesiumMan.glb", "gltf/Fox.glb"] {
+        let model = load(path);
+        let clip = &model.clips[0];
+        let soa = SoaClip::from_clip(clip, &model.skeleton).unwrap();
+        let skin = &model.skins[0];
+        let inst = model.instances.iter().find(|i| i.skin == Some(0)).unwrap();
+        let prim = &model.meshes[inst.mesh].primitives[0];
+        let influences = prim.influences.as_ref().unwrap();
+        let streams = SkinningStreams::new(influences);
+        let n = model.skeleton.joint_count();
+        let mut pose = vec![SoaTransform::IDENTITY; soa.group_count()];
+        let mut mats = vec![Mat4::IDENTITY; n];
+        let mut palette = vec![Mat4::IDENTITY; skin.joints.len()];
+        let mut out = vec![Vec3::ZERO; prim.positions.len()];
+        let mut worst = 0.0f64;
+        for k in 0..6 {
+            let t = clip.duration * k as f32 / 6.0;
+            sample_soa(&soa, &mut SoaCursor::default(), t, &mut pose);
+            soa_local_to_model(model.skeleton.parents(), &pose, Mat4::IDENTITY, &mut mats);
+            AffinePalette::new(skin)
+                .unwrap()
+                .run(&mats, &mut palette)
+                .unwrap();
+            streams
+                .skin(&palette, &prim.positions, None, &mut out, None)
+                .unwrap();
+            // f64 all the way: keys, hierarchy, palette, blend of matrices.
+            let exact = model_f64(&model, clip, t);
+            let palette64: Vec<DMat4> = skin
+                .joints
+                .iter()
+                .zip(&skin.inverse_bind)
+                .map(|(&j, ibm)| exact[j as usize] * ibm.as_dmat4())
+                .collect();
+            let k = influences.per_vertex;
+            let extent = magnitude(&exact);
+            for (v, (p, got)) in prim.positions.iter().zip(&out).enumerate() {
+                let mut m = DMat4::ZERO;
+                for i in 0..k {
+                    let w = influences.weights[v * k + i] as f64;
+                    if w > 0.0 {
+                        m += palette64[influences.joints[v * k + i] as usize] * w;
+                    }
+                }
+                let want = m.transform_point3(p.as_dvec3());
+                let e = (got.as_dvec3() - want).abs().max_element() / extent;
+                worst = worst.max(e);
+            }
+        }
+        eprintln!("{path}: fast skinning vs f64 {worst:.2e} of the skeleton's extent");
+        assert!(worst <= 2e-6, "{path}: {worst:e}");
+    }
+}
