@@ -93,7 +93,7 @@ impl SamplingContext {
 }
 
 /// Values that interpolate: linear, and cubic Hermite with tangents.
-trait Interpolate: Copy {
+pub(crate) trait Interpolate: Copy {
     fn lerp_keys(a: Self, b: Self, alpha: f32) -> Self;
     fn hermite(v0: Self, out0: Self, v1: Self, in1: Self, dt: f32, s: f32) -> Self;
 }
@@ -235,7 +235,7 @@ pub fn nlerp_shortest(a: Quat, b: Quat, alpha: f32) -> Quat {
 
 /// Samples a single-width track at `t`.
 #[inline]
-fn sample_value<V: Interpolate>(track: &Track<V>, t: f32, cursor: &mut u32) -> V {
+pub(crate) fn sample_value<V: Interpolate>(track: &Track<V>, t: f32, cursor: &mut u32) -> V {
     let loc = locate_key(&track.times, t, cursor);
     let k = loc.key;
     match track.interpolation {

@@ -463,3 +463,51 @@ fn fast_skinning_matches_f64_skinning() {
         assert!(worst <= 2e-6, "{path}: {worst:e}");
     }
 }
+
+/// CUBICSPLINE intervals are split into linear pieces within `CUBIC_TOLERANCE`: measured.
+#[test]
+fn cubic_spline_clips_within_the_subdivision_error() {
+    let model = load("gltf/InterpolationTest.glb");
+    let n = model.skeleton.joint_count();
+    let mut checked = 0;
+    for clip in &model.clips {
+        let cubic = clip
+            .translations
+            .iter()
+            .map(|t| t.interpolation)
+            .chain(clip.rotations.iter().map(|t| t.interpolation))
+            .chain(clip.scales.iter().map(|t| t.interpolation))
+            .any(|i| i == Interpolation::CubicSpline);
+        if !cubic {
+            continue;
+        }
+        checked += 1;
+        let soa = SoaClip::from_clip(clip, &model.skeleton).unwrap();
+        let mut pose = vec![SoaTransform::IDENTITY; soa.group_count()];
+        let mut scalar = model.pose_buffers();
+        let mut ctx = SamplingContext::new(clip);
+        let (mut fast_m, mut scalar_m) = (vec![Mat4::IDENTITY; n], vec![Mat4::IDENTITY; n]);
+        let mut worst = 0.0f64;
+        for t in times(clip.duration) {
+            sample_soa(&soa, &mut SoaCursor::default(), t, &mut pose);
+            sample_scalar(&model, clip, &mut ctx, t, &mut scalar);
+            soa_local_to_model(model.skeleton.parents(), &pose, Mat4::IDENTITY, &mut fast_m);
+            local_to_model(
+                model.skeleton.parents(),
+                &scalar.local,
+                Mat4::IDENTITY,
+                &mut scalar_m,
+            );
+            worst = worst.max(mat_err(&fast_m, &scalar_m));
+        }
+        eprintln!(
+            "'{}': CUBICSPLINE in linear pieces, {} samples: {worst:.2e} relative",
+            clip.name,
+            soa.sample_times().len()
+        );
+        // The pieces keep every track within 1e-5 of its largest component; through the
+        // hierarchy that stays within a few times that.
+        assert!(worst <= 5e-5, "'{}': {worst:e}", clip.name);
+    }
+    assert!(checked >= 3, "InterpolationTest has CUBICSPLINE clips");
+}

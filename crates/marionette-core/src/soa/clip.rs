@@ -8,8 +8,9 @@
 //! LINEAR track of the source is still linear (translations, scales) or on one great arc
 //! (rotations), so sampling a `SoaClip` reproduces the source clip — within f32 rounding,
 //! and 1e-6 rad where the source's slerp takes its nlerp shortcut. STEP lanes hold the
-//! earlier sample. CUBICSPLINE intervals are subdivided into [`CUBIC_SUBDIVISIONS`]
-//! linear pieces (lossy; `tests/soa_fidelity.rs` in `marionette-gltf` measures it).
+//! earlier sample. CUBICSPLINE intervals are split into as many linear pieces (a power of
+//! two, at most [`MAX_CUBIC_PIECES`]) as keep them within [`CUBIC_TOLERANCE`] of the curve
+//! (`tests/soa_fidelity.rs` in `marionette-gltf` measures the result).
 //!
 //! Finding the interval for a time uses one cursor per playing clip ([`SoaCursor`], 4
 //! bytes): forward playback checks the current and next interval; any other jump reads a
@@ -22,13 +23,17 @@
 
 use super::pose::{group_count, SoaQuat, SoaTransform, SoaVec3, LANES};
 use crate::clip::{Clip, Interpolation, Track};
-use crate::sampling::sample_clip;
+use crate::sampling::{sample_clip, sample_value, slerp_shortest, Interpolate};
 use crate::skeleton::Skeleton;
 use crate::transform::Transform;
-use glam::Vec4;
+use glam::{Quat, Vec3, Vec4};
 
-/// Linear pieces per CUBICSPLINE key interval.
-pub const CUBIC_SUBDIVISIONS: usize = 8;
+/// Most linear pieces a CUBICSPLINE key interval is split into.
+pub const MAX_CUBIC_PIECES: usize = 256;
+/// How far the linear pieces may stray from a CUBICSPLINE curve, relative to the track's
+/// largest component (1 for rotations), checked at a quarter, half and three quarters of
+/// each piece.
+pub const CUBIC_TOLERANCE: f32 = 1e-5;
 /// Most samples a `SoaClip` may hold (as the compressed format: 2^22).
 pub const MAX_SOA_SAMPLES: usize = 1 << 22;
 /// Most bytes of poses a `SoaClip` may lay out (samples × joints × 40 bytes): 1 GiB, so that
@@ -139,17 +144,24 @@ pub struct SoaClip {
 
 /// Union of the joint tracks' key times in `[0, duration]`, sorted; a time where some
 /// LINEAR/CUBICSPLINE track jumps (two keys at one time) appears twice. CUBICSPLINE
-/// intervals gain [`CUBIC_SUBDIVISIONS`]` − 1` interior times.
+/// intervals gain the interior times of their linear pieces ([`cubic_pieces`]).
 fn sample_times(clip: &Clip) -> Vec<(f32, bool)> {
-    fn add<V>(track: &Track<V>, out: &mut Vec<(f32, bool)>) {
+    fn add<V: Piecewise>(track: &Track<V>, out: &mut Vec<(f32, bool)>) {
         let t = &track.times;
+        let scale = track
+            .values
+            .iter()
+            .map(|v| v.magnitude())
+            .fold(1.0f32, f32::max);
+        let mut cursor = 0u32;
         for (k, &time) in t.iter().enumerate() {
             let jump = track.interpolation != Interpolation::Step && k > 0 && t[k - 1] == time;
             out.push((time, jump));
             if track.interpolation == Interpolation::CubicSpline && k + 1 < t.len() {
                 let dt = t[k + 1] - time;
-                for i in 1..CUBIC_SUBDIVISIONS {
-                    out.push((time + dt * i as f32 / CUBIC_SUBDIVISIONS as f32, false));
+                let pieces = cubic_pieces(track, time, dt, CUBIC_TOLERANCE * scale, &mut cursor);
+                for i in 1..pieces {
+                    out.push((time + dt * i as f32 / pieces as f32, false));
                 }
             }
         }
@@ -181,6 +193,69 @@ fn sample_times(clip: &Clip) -> Vec<(f32, bool)> {
         times.push((t, false));
     }
     times
+}
+
+/// Track values the SoA kernels interpolate piecewise: `Vec3` linearly, `Quat` by slerp.
+trait Piecewise: Interpolate {
+    /// Largest component magnitude (rotations: 1).
+    fn magnitude(&self) -> f32;
+    /// The kernel's interpolation between two samples.
+    fn between(a: Self, b: Self, alpha: f32) -> Self;
+    /// Largest component difference (rotations: up to sign).
+    fn deviation(a: Self, b: Self) -> f32;
+}
+
+impl Piecewise for Vec3 {
+    fn magnitude(&self) -> f32 {
+        self.abs().max_element()
+    }
+    fn between(a: Self, b: Self, alpha: f32) -> Self {
+        a + (b - a) * alpha
+    }
+    fn deviation(a: Self, b: Self) -> f32 {
+        (a - b).abs().max_element()
+    }
+}
+
+impl Piecewise for Quat {
+    fn magnitude(&self) -> f32 {
+        1.0
+    }
+    fn between(a: Self, b: Self, alpha: f32) -> Self {
+        slerp_shortest(a, b, alpha)
+    }
+    fn deviation(a: Self, b: Self) -> f32 {
+        let (a, b) = (Vec4::from(a), Vec4::from(b));
+        (a - b).abs().max_element().min((a + b).abs().max_element())
+    }
+}
+
+/// The fewest linear pieces (1, 2, 4, … [`MAX_CUBIC_PIECES`]) that keep the interval
+/// `[t0, t0 + dt]` of a CUBICSPLINE track within `tolerance` of the curve.
+fn cubic_pieces<V: Piecewise>(
+    track: &Track<V>,
+    t0: f32,
+    dt: f32,
+    tolerance: f32,
+    cursor: &mut u32,
+) -> usize {
+    let mut at = |t: f32| sample_value(track, t, cursor);
+    let mut pieces = 1;
+    while pieces < MAX_CUBIC_PIECES {
+        let fits = (0..pieces).all(|i| {
+            let (u0, u1) = (i as f32 / pieces as f32, (i + 1) as f32 / pieces as f32);
+            let (a, b) = (at(t0 + dt * u0), at(t0 + dt * u1));
+            [0.25f32, 0.5, 0.75].iter().all(|&f| {
+                let exact = at(t0 + dt * (u0 + (u1 - u0) * f));
+                V::deviation(V::between(a, b, f), exact) <= tolerance
+            })
+        });
+        if fits {
+            break;
+        }
+        pieces *= 2;
+    }
+    pieces
 }
 
 impl SoaClip {

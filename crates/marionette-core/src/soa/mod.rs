@@ -37,7 +37,8 @@ mod tests;
 
 pub use blend::{lerp_soa_at, lerp_soa_kernel, lerp_soa_poses};
 pub use clip::{
-    SoaClip, SoaClipError, SoaCursor, CUBIC_SUBDIVISIONS, MAX_SOA_BYTES, MAX_SOA_SAMPLES,
+    SoaClip, SoaClipError, SoaCursor, CUBIC_TOLERANCE, MAX_CUBIC_PIECES, MAX_SOA_BYTES,
+    MAX_SOA_SAMPLES,
 };
 pub use local_to_model::{soa_local_to_model, SoaLocalToModelJob};
 pub use palette::{
