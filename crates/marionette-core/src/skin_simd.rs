@@ -70,14 +70,95 @@ struct Block {
     rigid: bool,
 }
 
+/// Most terms a block may have to run in a [`GroupKind::Terms`] group (a kernel variant
+/// with the term loop unrolled); blocks with more run in [`GroupKind::Mixed`] groups.
+const MAX_UNROLLED_TERMS: u16 = 8;
+
+/// How the blocks of a [`Group`] are run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum GroupKind {
+    /// Full-width stores, a loop over each block's terms, whatever their count.
+    Mixed,
+    /// Full-width stores, rigid blocks (no blend).
+    Rigid,
+    /// Full-width stores, every block with exactly this many terms (`1 ..=
+    /// MAX_UNROLLED_TERMS`), not rigid.
+    Terms(u16),
+    /// The last blocks, whose `LANES` lanes would run past the buffers: through stack
+    /// copies, writing only the blocks' own vertices.
+    Tail,
+}
+
+/// Blocks `start .. end` of [`SkinningStreams`]' block array.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Group {
+    kind: GroupKind,
+    start: usize,
+    end: usize,
+}
+
+/// The run order of `blocks` (a tiling of `0 .. n` in increasing `start` order) and its
+/// groups.
+///
+/// Full-width stores write `LANES` vertices whatever a block's `len`: the lanes past `len`
+/// (zero weights, garbage results) land on the vertices of the blocks that follow, which
+/// must therefore run later. So: first the *short* blocks (`len < LANES`, lanes inside
+/// the buffers) in increasing `start` order, one [`GroupKind::Mixed`] group; then the
+/// *full* blocks (`len == LANES`, which write only their own vertices) in any order —
+/// grouped by kind and term count, so the kernel's term loop has a constant trip count
+/// within a group (no branch mispredictions, unrolled), increasing `start` within each
+/// group; last the [`GroupKind::Tail`] blocks, which write exactly their own vertices.
+fn schedule(n: usize, blocks: Vec<Block>) -> (Vec<Block>, Vec<Group>) {
+    let kind = |b: &Block| {
+        if b.start + LANES > n {
+            GroupKind::Tail
+        } else if usize::from(b.len) < LANES {
+            GroupKind::Mixed
+        } else if b.rigid {
+            GroupKind::Rigid
+        } else if b.terms <= MAX_UNROLLED_TERMS {
+            GroupKind::Terms(b.terms)
+        } else {
+            GroupKind::Mixed
+        }
+    };
+    // Run order: short, rigid, 1 ..= MAX_UNROLLED_TERMS terms, more terms (by count, so
+    // the loop's trip count repeats), tail.
+    let rank = |b: &Block| match kind(b) {
+        GroupKind::Mixed if usize::from(b.len) < LANES => (0, 0),
+        GroupKind::Rigid => (1, 0),
+        GroupKind::Terms(t) => (2, t),
+        GroupKind::Mixed => (3, b.terms),
+        GroupKind::Tail => (4, 0),
+    };
+    let mut blocks = blocks;
+    // Stable: increasing `start` within a rank.
+    blocks.sort_by_key(rank);
+    let mut groups: Vec<Group> = Vec::new();
+    for (i, b) in blocks.iter().enumerate() {
+        let k = kind(b);
+        match groups.last_mut() {
+            Some(g) if g.kind == k => g.end = i + 1,
+            _ => groups.push(Group {
+                kind: k,
+                start: i,
+                end: i + 1,
+            }),
+        }
+    }
+    (blocks, groups)
+}
+
 /// Influences re-laid for the fast skinning kernels; built once per primitive with
 /// [`SkinningStreams::new`], then used every frame by [`SkinningStreams::skin`] (or
 /// [`skin_vertices_fast`]). Caller-owned; skinning borrows it and allocates nothing.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SkinningStreams {
     vertex_count: usize,
-    /// Tiling `0 .. vertex_count` in increasing `start` order (the kernel relies on it).
+    /// Tiling `0 .. vertex_count`, in the order the kernel runs them (see [`Group`]).
     blocks: Vec<Block>,
+    /// Consecutive runs of `blocks` that one kernel variant runs, in order.
+    groups: Vec<Group>,
     /// Palette index of each term.
     term_joints: Vec<u32>,
     /// Lane weights of each term.
@@ -190,10 +271,12 @@ impl SkinningStreams {
                 rigid,
             });
         }
+        let (blocks, groups) = schedule(n, blocks);
         let max_joint = term_joints.iter().copied().max();
         SkinningStreams {
             vertex_count: n,
             blocks,
+            groups,
             term_joints,
             term_weights,
             max_joint,
@@ -342,7 +425,7 @@ impl SkinningStreams {
         }
     }
 
-    /// Runs every block in order.
+    /// Runs every group in order.
     ///
     /// # Safety
     /// `io.positions` and `io.out_positions` hold `self.vertex_count` vertices, and so do
@@ -350,76 +433,147 @@ impl SkinningStreams {
     /// `palette`; `L`'s instructions are supported by this CPU.
     #[inline(always)]
     unsafe fn run<L: Lanes, const NORMALS: bool>(&self, palette: &[Mat4], io: Io<'_>) {
-        let n = self.vertex_count;
-        let pal = palette.as_ptr().cast::<f32>();
-        let pin = io.positions.as_ptr().cast::<f32>();
-        let nin = io.normals.as_ptr().cast::<f32>();
-        let pout = io.out_positions.as_mut_ptr().cast::<f32>();
-        let nout = io.out_normals.as_mut_ptr().cast::<f32>();
+        let p = Ptrs {
+            pal: palette.as_ptr().cast::<f32>(),
+            pin: io.positions.as_ptr().cast::<f32>(),
+            nin: io.normals.as_ptr().cast::<f32>(),
+            pout: io.out_positions.as_mut_ptr().cast::<f32>(),
+            nout: io.out_normals.as_mut_ptr().cast::<f32>(),
+        };
+        for g in &self.groups {
+            let blocks = &self.blocks[g.start..g.end];
+            // SAFETY: forwarded from the caller; the group's kind is that of its blocks
+            // (`schedule`): full-width groups hold blocks whose `LANES` lanes are inside
+            // the buffers, `Terms(t)` groups blocks of `t` terms, `Rigid` rigid blocks.
+            unsafe {
+                match g.kind {
+                    GroupKind::Rigid => self.run_full::<L, NORMALS, 1, true>(&p, blocks),
+                    GroupKind::Terms(1) => self.run_full::<L, NORMALS, 1, false>(&p, blocks),
+                    GroupKind::Terms(2) => self.run_full::<L, NORMALS, 2, false>(&p, blocks),
+                    GroupKind::Terms(3) => self.run_full::<L, NORMALS, 3, false>(&p, blocks),
+                    GroupKind::Terms(4) => self.run_full::<L, NORMALS, 4, false>(&p, blocks),
+                    GroupKind::Terms(5) => self.run_full::<L, NORMALS, 5, false>(&p, blocks),
+                    GroupKind::Terms(6) => self.run_full::<L, NORMALS, 6, false>(&p, blocks),
+                    GroupKind::Terms(7) => self.run_full::<L, NORMALS, 7, false>(&p, blocks),
+                    GroupKind::Terms(8) => self.run_full::<L, NORMALS, 8, false>(&p, blocks),
+                    GroupKind::Terms(_) | GroupKind::Mixed => {
+                        self.run_full::<L, NORMALS, 0, false>(&p, blocks);
+                    }
+                    GroupKind::Tail => self.run_tail::<L, NORMALS>(&p, blocks),
+                }
+            }
+        }
+    }
+
+    /// The blended matrix of block `b`: `T` terms (`0`: `b.terms`), or rigid.
+    ///
+    /// # Safety
+    /// `pal` is the palette, holding every term joint; `b` is one of this streams'
+    /// blocks, with `T` terms unless `T == 0`; `L` is supported by this CPU.
+    #[inline(always)]
+    unsafe fn block_matrix<L: Lanes, const T: usize, const RIGID: bool>(
+        &self,
+        pal: *const f32,
+        b: &Block,
+    ) -> [L; 12] {
+        let terms = if T == 0 { usize::from(b.terms) } else { T };
+        let range = b.first_term..b.first_term + terms;
+        // SAFETY: every term joint is inside the palette (caller).
+        unsafe {
+            blend::<L, RIGID>(
+                pal,
+                &self.term_joints[range.clone()],
+                &self.term_weights[range],
+            )
+        }
+    }
+
+    /// Runs blocks whose `LANES` lanes are all inside the buffers, with full-width
+    /// stores. Lanes past a block's `len` read the next blocks' inputs and write outputs
+    /// that the next blocks overwrite (they run later: see [`schedule`]).
+    ///
+    /// # Safety
+    /// As [`SkinningStreams::run`] for `p`; `blocks` are this streams' blocks with
+    /// `start + LANES ≤ vertex_count`, each with `T` terms unless `T == 0`, each rigid
+    /// if `RIGID`.
+    #[inline(always)]
+    unsafe fn run_full<L: Lanes, const NORMALS: bool, const T: usize, const RIGID: bool>(
+        &self,
+        p: &Ptrs,
+        blocks: &[Block],
+    ) {
         // Two passes over each chunk of blocks: the blend, the positions and the normals'
         // cofactor products, then the normalization. Done block after block, each block's
         // whole work is one dependency chain too long for the CPU's window to overlap
         // with the next block's; split, each pass is a run of short independent chains.
         // The passes hand over through a small stack array.
-        let mut mats = [[L::zero(); 12]; CHUNK];
         let mut raw = [[L::zero(); 4]; CHUNK];
-        for chunk in self.blocks.chunks(CHUNK) {
-            // Blocks whose LANES vertices are all inside the buffers. Lanes past `len`
-            // read the next block's inputs and write outputs that the next blocks
-            // overwrite (they are written later: blocks run in increasing order, and
-            // every block after a tail block is a tail block).
-            let full = |b: &Block| b.start + LANES <= n;
-            for ((m, r), b) in mats.iter_mut().zip(&mut raw).zip(chunk) {
-                let range = b.first_term..b.first_term + usize::from(b.terms);
-                // SAFETY: every term joint is inside the palette (caller).
-                *m = unsafe {
-                    blend::<L>(
-                        pal,
-                        &self.term_joints[range.clone()],
-                        &self.term_weights[range],
-                        b.rigid,
-                    )
-                };
-                if full(b) {
-                    // SAFETY: lanes `start .. start + LANES` are inside the buffers, which
-                    // hold `n` vertices of 3 floats (normals given when NORMALS).
-                    unsafe {
-                        positions(m, pin.add(3 * b.start), pout.add(3 * b.start));
-                        if NORMALS {
-                            *r = raw_normals(m, nin.add(3 * b.start));
-                        }
+        for chunk in blocks.chunks(CHUNK) {
+            for (r, b) in raw.iter_mut().zip(chunk) {
+                let o = 3 * b.start;
+                // SAFETY: lanes `start .. start + LANES` are inside the buffers, which
+                // hold `n` vertices of 3 floats (normals given when NORMALS) (caller).
+                unsafe {
+                    let m = self.block_matrix::<L, T, RIGID>(p.pal, b);
+                    positions(&m, p.pin.add(o), p.pout.add(o));
+                    if NORMALS {
+                        *r = raw_normals(&m, p.nin.add(o));
                     }
                 }
             }
             if NORMALS {
-                for (r, b) in raw.iter().zip(chunk).filter(|(_, b)| full(b)) {
+                for (r, b) in raw.iter().zip(chunk) {
                     // SAFETY: as above.
-                    unsafe { L::store3(nout.add(3 * b.start), L::normalize_signed(r)) };
-                }
-            }
-            for (m, b) in mats.iter().zip(chunk).filter(|(_, b)| !full(b)) {
-                // The last vertices: through stack copies, so nothing past `n` is
-                // touched, and only the block's own outputs are written.
-                let len = usize::from(b.len);
-                let range = b.start..b.start + len;
-                let mut src = [[Vec3::ZERO; LANES]; 2];
-                let mut dst = [[Vec3::ZERO; LANES]; 2];
-                src[0][..len].copy_from_slice(&io.positions[range.clone()]);
-                // SAFETY: the stack arrays hold LANES vertices.
-                unsafe { positions(m, src[0].as_ptr().cast(), dst[0].as_mut_ptr().cast()) };
-                io.out_positions[range.clone()].copy_from_slice(&dst[0][..len]);
-                if NORMALS {
-                    src[1][..len].copy_from_slice(&io.normals[range.clone()]);
-                    // SAFETY: as above.
-                    unsafe {
-                        let r = raw_normals(m, src[1].as_ptr().cast());
-                        L::store3(dst[1].as_mut_ptr().cast(), L::normalize_signed(&r));
-                    }
-                    io.out_normals[range].copy_from_slice(&dst[1][..len]);
+                    unsafe { L::store3(p.nout.add(3 * b.start), L::normalize_signed(r)) };
                 }
             }
         }
     }
+
+    /// Runs the last blocks through stack copies, so nothing past the buffers is
+    /// touched, and only the blocks' own outputs are written.
+    ///
+    /// # Safety
+    /// As [`SkinningStreams::run`] for `p`; `blocks` are this streams' blocks.
+    #[inline(always)]
+    unsafe fn run_tail<L: Lanes, const NORMALS: bool>(&self, p: &Ptrs, blocks: &[Block]) {
+        for b in blocks {
+            let len = usize::from(b.len);
+            let o = 3 * b.start;
+            let mut src = [[Vec3::ZERO; LANES]; 2];
+            let mut dst = [[Vec3::ZERO; LANES]; 2];
+            // SAFETY: as the caller's; vertices `start .. start + len` are inside the
+            // buffers (the blocks tile them), the stack arrays hold LANES ≥ len vertices,
+            // and inputs, outputs and stack arrays do not overlap.
+            unsafe {
+                let m = self.block_matrix::<L, 0, false>(p.pal, b);
+                let copy = |from: *const f32, to: *mut Vec3| {
+                    std::ptr::copy_nonoverlapping(from, to.cast::<f32>(), 3 * len);
+                };
+                let back = |from: &[Vec3; LANES], to: *mut f32| {
+                    std::ptr::copy_nonoverlapping(from.as_ptr().cast::<f32>(), to, 3 * len);
+                };
+                copy(p.pin.add(o), src[0].as_mut_ptr());
+                positions(&m, src[0].as_ptr().cast(), dst[0].as_mut_ptr().cast());
+                back(&dst[0], p.pout.add(o));
+                if NORMALS {
+                    copy(p.nin.add(o), src[1].as_mut_ptr());
+                    let r = raw_normals(&m, src[1].as_ptr().cast());
+                    L::store3(dst[1].as_mut_ptr().cast(), L::normalize_signed(&r));
+                    back(&dst[1], p.nout.add(o));
+                }
+            }
+        }
+    }
+}
+
+/// Raw pointers of one skinning call's buffers (see [`Io`]).
+struct Ptrs {
+    pal: *const f32,
+    pin: *const f32,
+    nin: *const f32,
+    pout: *mut f32,
+    nout: *mut f32,
 }
 
 /// Blocks per pass of [`SkinningStreams::run`].
@@ -564,14 +718,13 @@ fn cross<L: Lanes>(a: [L; 3], b: [L; 3]) -> [L; 3] {
 /// `palette` points at a palette holding every joint in `joints` (16 floats per matrix);
 /// `L` is supported by this CPU.
 #[inline(always)]
-unsafe fn blend<L: Lanes>(
+unsafe fn blend<L: Lanes, const RIGID: bool>(
     palette: *const f32,
     joints: &[u32],
     weights: &[LaneWeights],
-    rigid: bool,
 ) -> [L; 12] {
     let mut b = [L::zero(); 12];
-    if rigid {
+    if RIGID {
         // SAFETY: joints[0] is in the palette (caller), so its 16 floats are readable.
         let m = unsafe { palette.add(joints[0] as usize * 16) };
         for c in 0..4 {
@@ -1119,6 +1272,77 @@ mod tests {
             Mat4::from_cols(Vec4::X, Vec4::X, Vec4::Z, Vec4::W),
         ];
         check(&inf, &pal);
+    }
+
+    /// `n` vertices whose neighbourhoods use from 1 to about 16 distinct joints (of 16),
+    /// with rigid runs, so every group kind (rigid, each unrolled term count, mixed,
+    /// short, tail) appears.
+    fn varied(n: usize) -> Influences {
+        let mut joints = Vec::new();
+        let mut weights = Vec::new();
+        let mut state = 0x1234_5678u32;
+        let mut next = move || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            state >> 8
+        };
+        for v in 0..n {
+            let spread = (v / 24) % 9; // Joints near `v / 8`, from 0 to 8 apart.
+            let base = (v / 8 % 16) as u32;
+            let k = if spread == 0 {
+                1
+            } else {
+                1 + next() as usize % 4
+            };
+            let mut js = [0u16; 4];
+            let mut ws = [0.0f32; 4];
+            for i in 0..k {
+                js[i] = ((base + next() % (spread as u32 + 1)) % 16) as u16;
+                ws[i] = if k == 1 {
+                    1.0
+                } else {
+                    0.1 + (next() % 100) as f32 / 100.0
+                };
+            }
+            joints.extend(js);
+            weights.extend(ws);
+        }
+        Influences::new(4, joints, weights, 16).unwrap()
+    }
+
+    #[test]
+    fn every_group_kind_matches_the_reference_with_odd_counts() {
+        for n in [1, 7, 9, 203, 1001] {
+            let inf = varied(n);
+            let s = SkinningStreams::new(&inf);
+            // The groups tile the blocks, and the blocks the vertices.
+            assert_eq!(s.groups.first().map(|g| g.start), Some(0));
+            assert!(s.groups.windows(2).all(|g| g[0].end == g[1].start));
+            assert_eq!(s.groups.last().map(|g| g.end), Some(s.blocks.len()));
+            let mut covered: Vec<usize> = s
+                .blocks
+                .iter()
+                .flat_map(|b| b.start..b.start + usize::from(b.len))
+                .collect();
+            covered.sort_unstable();
+            assert_eq!(covered, (0..n).collect::<Vec<_>>());
+            if n == 1001 {
+                let kinds: Vec<GroupKind> = s.groups.iter().map(|g| g.kind).collect();
+                for k in [GroupKind::Rigid, GroupKind::Mixed, GroupKind::Tail] {
+                    assert!(kinds.contains(&k), "{k:?} in {kinds:?}");
+                }
+                for t in 1..=MAX_UNROLLED_TERMS {
+                    assert!(
+                        kinds.contains(&GroupKind::Terms(t)) || t == 1,
+                        "Terms({t}) in {kinds:?}"
+                    );
+                }
+            }
+            let mut pal = palette(16);
+            // A singular joint (zero normals) and a mirrored one (flipped normals).
+            pal[5] = Mat4::from_cols(Vec4::X, Vec4::X, Vec4::Z, Vec4::W);
+            pal[6] = Mat4::from_scale(Vec3::new(1.0, -2.0, 0.5));
+            check(&inf, &pal);
+        }
     }
 
     #[test]
