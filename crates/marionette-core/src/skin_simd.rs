@@ -22,6 +22,16 @@
 //! programming to minimise an operation-count estimate; a block whose vertices all follow
 //! one joint with weight exactly 1 is *rigid* and skips the blend.
 //!
+//! Blocks do not run in vertex order but in *groups* (built once, see `schedule`): the
+//! short blocks (fewer than [`LANES`] vertices) in vertex order, then the full blocks
+//! by kind — rigid, then exactly 1, 2, … 8 terms, each a kernel variant with the term
+//! loop unrolled, then more terms by count — then the last blocks, whose lanes would run
+//! past the buffers. Within a group the term loop has a constant trip count, so the
+//! branch that ends it no longer mispredicts once per block. Every block stores all
+//! [`LANES`] lanes; a short block's extra lanes land on the vertices of the blocks after
+//! it, which run later (short blocks first, in order), and full blocks write only their
+//! own vertices, so their order is free.
+//!
 //! # Results
 //!
 //! Summation order and fused multiply-adds differ from the reference, so results agree
@@ -42,6 +52,25 @@
 //! `is_x86_feature_detected!`; SSE2 (two `__m128`, x86-64's baseline, exact `1/√` like the
 //! reference); and a portable kernel over two `glam::Vec4` for other targets. All share
 //! one generic block kernel, so they compute the same expressions.
+//!
+//! Per block and term the blend is 12 broadcast loads and 12 FMAs; the positions are 9
+//! FMAs, the normals' cofactor products 24, the normalization about 16 operations, and
+//! loading/storing each 8 × 3 stream 3 loads or stores and 9 shuffles/blends.
+//!
+//! # Figures
+//!
+//! ozz's `arnaud.glb` (3,934 vertices, 1–5 influences, mean 1.96): 506 blocks (134
+//! rigid, 75 short), 1,539 terms. On the 2-core AMD EPYC (Zen 4) VM, positions +
+//! normals, best of 5 alternated runs of `examples/skin_counts` (noisy, ±10 %):
+//! AVX2+FMA 2.8–3.0 ns/vertex (vertex order: 2.9–3.2), SSE2 7.0 (vertex order: 8.0);
+//! positions only 1.55–1.65 (1.72–1.9). Instructions (cachegrind): 31.8 per vertex
+//! (vertex order: 38.5). Tried and not kept (no measurable gain): 2 or 8 blocks per
+//! pass instead of 4; handing the blended 3×3 to a separate normals pass; one 16-byte
+//! broadcast and 3 in-lane shuffles per palette column instead of 12 scalar broadcasts;
+//! `vpbroadcastd` instead of `vbroadcastss`. Replacing the blend's 12 palette
+//! broadcasts per term by a register value (a wrong result, as an experiment) gives
+//! 2.0 ns/vertex: the remaining cost is the blend's operation count, one broadcast and
+//! one FMA per matrix element per term, on FP pipes shared with the rest.
 
 use crate::local_to_model::{check_len, JobError};
 use crate::mesh::Influences;
