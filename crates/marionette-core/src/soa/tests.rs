@@ -439,3 +439,63 @@ fn runtime_data_is_send_and_sync() {
     send_sync::<crate::skin_simd::SkinningStreams>();
     send_sync::<crate::Model>();
 }
+
+#[test]
+fn degenerate_clips_sample_like_the_scalar_path() {
+    let mut rng = Lcg(21);
+    let skel = skeleton(6, &mut rng);
+    let one_key = Track::new(
+        "r",
+        2,
+        Interpolation::Linear,
+        vec![0.5],
+        vec![rng.quat()],
+        1,
+    )
+    .unwrap();
+    let step = Track::new(
+        "t",
+        3,
+        Interpolation::Step,
+        vec![0.0, 0.25, 0.5],
+        vec![Vec3::X, Vec3::Y, Vec3::Z],
+        1,
+    )
+    .unwrap();
+    let clips = [
+        Clip::new("empty", Vec::new(), Vec::new(), Vec::new(), Vec::new()),
+        Clip::new("one key", Vec::new(), vec![one_key], Vec::new(), Vec::new()),
+        Clip::new("step", vec![step], Vec::new(), Vec::new(), Vec::new()),
+    ];
+    for clip in &clips {
+        let soa = SoaClip::from_clip(clip, &skel).unwrap();
+        let mut out = vec![SoaTransform::IDENTITY; soa.group_count()];
+        let mut aos = vec![Transform::IDENTITY; 6];
+        let mut ctx = SamplingContext::new(clip);
+        let mut scalar = skel.rest_pose().to_vec();
+        let mut cursor = SoaCursor::default();
+        for t in [-1.0, 0.0, 0.1, 0.25, 0.3, 0.5, 0.75, 10.0] {
+            SoaSamplingJob {
+                clip: &soa,
+                cursor: &mut cursor,
+                time: t,
+                output: &mut out,
+            }
+            .run()
+            .unwrap();
+            SamplingJob {
+                clip,
+                context: &mut ctx,
+                time: t,
+                local: &mut scalar,
+                weights: &mut [],
+                weight_offsets: &[],
+            }
+            .run()
+            .unwrap();
+            from_soa(&out, &mut aos);
+            let e = rel_err(&pose_values(&aos), &pose_values(&scalar));
+            assert!(e <= 1e-6, "'{}' at {t}: {e:e}", clip.name);
+        }
+    }
+}
