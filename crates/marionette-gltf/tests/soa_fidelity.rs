@@ -19,7 +19,7 @@ use marionette_core::soa::{
     from_soa, lerp_soa_poses, sample_soa, sample_soa_reference, soa_local_to_model, AffinePalette,
     SoaClip, SoaCursor, SoaTransform,
 };
-use marionette_core::{Model, PoseBuffers, SamplingContext, SamplingJob, Transform};
+use marionette_core::{Model, SamplingContext, Transform};
 
 fn load(path: &str) -> Model {
     let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets");
@@ -50,26 +50,6 @@ fn mat_diff(a: &[Mat4], b: &[DMat4]) -> f64 {
         .flat_map(|(x, y)| x.to_cols_array().into_iter().zip(y.to_cols_array()))
         .map(|(p, q)| (p as f64 - q).abs())
         .fold(0.0, f64::max)
-}
-
-/// The scalar reference sampler into `buffers` (the rest pose under unanimated joints).
-fn sample_scalar(
-    model: &Model,
-    clip: &Clip,
-    context: &mut SamplingContext,
-    time: f32,
-    buffers: &mut PoseBuffers,
-) {
-    SamplingJob {
-        clip,
-        context,
-        time,
-        local: &mut buffers.local,
-        weights: &mut buffers.weights,
-        weight_offsets: model.weight_offsets(),
-    }
-    .run()
-    .unwrap();
 }
 
 /// The times each clip is checked at: forward 60 Hz (looping), then pseudo-random.
@@ -170,31 +150,31 @@ fn check_clip(model: &Model, c: usize, label: &str) -> (f64, f64) {
     let n = model.skeleton.joint_count();
     let parents = model.skeleton.parents();
     let mut pose = vec![SoaTransform::IDENTITY; soa.group_count()];
-    let mut aos = vec![Transform::IDENTITY; n];
     let mut reference = vec![Transform::IDENTITY; n];
+    // The scalar path: `Model::evaluate_clip` samples, runs local-to-model and palettes.
     let mut scalar = model.pose_buffers();
     let mut ctx = SamplingContext::new(clip);
     let (mut c1, mut c2) = (SoaCursor::default(), SoaCursor::default());
-    let (mut fast_m, mut scalar_m, mut ref_m) = (
-        vec![Mat4::IDENTITY; n],
-        vec![Mat4::IDENTITY; n],
-        vec![Mat4::IDENTITY; n],
-    );
+    let (mut fast_m, mut ref_m) = (vec![Mat4::IDENTITY; n], vec![Mat4::IDENTITY; n]);
+    let palette_jobs: Vec<AffinePalette> = model
+        .skins
+        .iter()
+        .map(|skin| AffinePalette::new(skin).unwrap())
+        .collect();
     let (mut worst, mut worst64) = (0.0f64, 0.0f64);
     for t in times(clip.duration) {
         sample_soa(&soa, &mut c1, t, &mut pose);
         sample_soa_reference(&soa, &mut c2, t, &mut reference).unwrap();
-        sample_scalar(model, clip, &mut ctx, t, &mut scalar);
+        model.evaluate_clip(c, &mut ctx, t, &mut scalar).unwrap();
+        let scalar_m = &scalar.model;
         soa_local_to_model(parents, &pose, Mat4::IDENTITY, &mut fast_m);
-        local_to_model(parents, &scalar.local, Mat4::IDENTITY, &mut scalar_m);
-        let e = mat_err(&fast_m, &scalar_m);
+        let e = mat_err(&fast_m, scalar_m);
         assert!(
             e <= 1e-6,
             "{label} t {t}: SoA vs scalar model matrices {e:e}"
         );
         worst = worst.max(e);
         // The kernel against its lane-by-lane reference.
-        from_soa(&pose, &mut aos);
         local_to_model(parents, &reference, Mat4::IDENTITY, &mut ref_m);
         let e = mat_err(&fast_m, &ref_m);
         assert!(
@@ -203,26 +183,19 @@ fn check_clip(model: &Model, c: usize, label: &str) -> (f64, f64) {
         );
         // Both against f64.
         let exact = model_f64(model, clip, t);
-        for (what, m) in [("SoA", &fast_m), ("scalar", &scalar_m)] {
+        for (what, m) in [("SoA", &fast_m), ("scalar", scalar_m)] {
             let e = mat_err_f64(m, &exact);
             assert!(e <= 2e-6, "{label} t {t}: {what} vs f64 {e:e}");
             worst64 = worst64.max(e);
         }
         // Palettes.
-        for skin in &model.skins {
-            let (mut fast_p, mut scalar_p) = (
-                vec![Mat4::IDENTITY; skin.joints.len()],
-                vec![Mat4::IDENTITY; skin.joints.len()],
-            );
-            AffinePalette::new(skin)
-                .unwrap()
-                .run(&fast_m, &mut fast_p)
-                .unwrap();
-            skin.skinning_matrices(&scalar_m, &mut scalar_p).unwrap();
+        for (job, scalar_p) in palette_jobs.iter().zip(&scalar.palettes) {
+            let mut fast_p = vec![Mat4::IDENTITY; scalar_p.len()];
+            job.run(&fast_m, &mut fast_p).unwrap();
             // A palette cancels the bind pose (its entries are near 1 and 0), so its error
             // is relative to the model matrices it came from.
             let as64 = |m: &[Mat4]| m.iter().map(|m| m.as_dmat4()).collect::<Vec<_>>();
-            let e = mat_diff(&fast_p, &as64(&scalar_p)) / magnitude(&as64(&scalar_m));
+            let e = mat_diff(&fast_p, &as64(scalar_p)) / magnitude(&as64(scalar_m));
             assert!(e <= 1e-6, "{label} t {t}: palette {e:e}");
             worst = worst.max(e);
         }
@@ -324,7 +297,7 @@ fn quantized_soa_clips_stay_within_the_compression_threshold() {
             units_per_cm,
             ..CompressionSettings::default()
         };
-        for clip in &model.clips {
+        for (c, clip) in model.clips.iter().enumerate() {
             let lossless = SoaClip::from_clip(clip, &model.skeleton).unwrap();
             let (quantized, report) = lossless.quantized(&model.skeleton, &settings).unwrap();
             assert!(
@@ -336,20 +309,14 @@ fn quantized_soa_clips_stay_within_the_compression_threshold() {
             let mut pose = vec![SoaTransform::IDENTITY; quantized.group_count()];
             let mut scalar = model.pose_buffers();
             let mut ctx = SamplingContext::new(clip);
-            let (mut fast_m, mut scalar_m) = (vec![Mat4::IDENTITY; n], vec![Mat4::IDENTITY; n]);
+            let mut fast_m = vec![Mat4::IDENTITY; n];
             let mut cursor = SoaCursor::default();
             let mut worst = 0.0f32;
             for t in times(clip.duration) {
                 sample_soa(&quantized, &mut cursor, t, &mut pose);
-                sample_scalar(&model, clip, &mut ctx, t, &mut scalar);
+                model.evaluate_clip(c, &mut ctx, t, &mut scalar).unwrap();
                 soa_local_to_model(model.skeleton.parents(), &pose, Mat4::IDENTITY, &mut fast_m);
-                local_to_model(
-                    model.skeleton.parents(),
-                    &scalar.local,
-                    Mat4::IDENTITY,
-                    &mut scalar_m,
-                );
-                worst = worst.max(shell_error(&fast_m, &scalar_m, settings.shell_units()));
+                worst = worst.max(shell_error(&fast_m, &scalar.model, settings.shell_units()));
             }
             let worst_cm = worst / units_per_cm;
             eprintln!(
@@ -372,33 +339,24 @@ fn crowd_palettes_match_the_scalar_pipeline() {
         let model = load(path);
         let mut crowd = Crowd::new(&model, a, b, 0, 37, 4).unwrap();
         let (ca, cb) = (&model.clips[a], &model.clips[b]);
-        let skin = &model.skins[0];
-        let n = model.skeleton.joint_count();
         let mut worst = 0.0f64;
         for frame in 0..5 {
             crowd.update(&model, 1.0 / 60.0 + frame as f32 * 0.37);
             for i in 0..crowd.len() {
                 let (u, w) = crowd.phase_and_weight(i);
-                let sample = |clip: &Clip, t: f32| {
+                let sample = |c: usize, t: f32| {
                     let mut buffers = model.pose_buffers();
-                    sample_scalar(
-                        &model,
-                        clip,
-                        &mut SamplingContext::new(clip),
-                        t,
-                        &mut buffers,
-                    );
-                    buffers.local
+                    let mut ctx = SamplingContext::new(&model.clips[c]);
+                    model.evaluate_clip(c, &mut ctx, t, &mut buffers).unwrap();
+                    buffers
                 };
-                let (pa, pb) = (sample(ca, u * ca.duration), sample(cb, u * cb.duration));
-                let mut blended = pa.clone();
-                lerp_poses(&pa, &pb, w, &mut blended).unwrap();
-                let mut m = vec![Mat4::IDENTITY; n];
-                local_to_model(model.skeleton.parents(), &blended, Mat4::IDENTITY, &mut m);
-                let mut palette = vec![Mat4::IDENTITY; skin.joints.len()];
-                skin.skinning_matrices(&m, &mut palette).unwrap();
+                let (pa, pb) = (sample(a, u * ca.duration), sample(b, u * cb.duration));
+                let mut blended = model.pose_buffers();
+                lerp_poses(&pa.local, &pb.local, w, &mut blended.local).unwrap();
+                model.finish_pose(&mut blended).unwrap();
                 let as64 = |m: &[Mat4]| m.iter().map(|m| m.as_dmat4()).collect::<Vec<_>>();
-                let e = mat_diff(crowd.palette(i), &as64(&palette)) / magnitude(&as64(&m));
+                let e = mat_diff(crowd.palette(i), &as64(&blended.palettes[0]))
+                    / magnitude(&as64(&blended.model));
                 assert!(e <= 1e-6, "{path} character {i}: {e:e}");
                 worst = worst.max(e);
             }
@@ -470,7 +428,7 @@ fn cubic_spline_clips_within_the_subdivision_error() {
     let model = load("gltf/InterpolationTest.glb");
     let n = model.skeleton.joint_count();
     let mut checked = 0;
-    for clip in &model.clips {
+    for (c, clip) in model.clips.iter().enumerate() {
         let cubic = clip
             .translations
             .iter()
@@ -486,19 +444,13 @@ fn cubic_spline_clips_within_the_subdivision_error() {
         let mut pose = vec![SoaTransform::IDENTITY; soa.group_count()];
         let mut scalar = model.pose_buffers();
         let mut ctx = SamplingContext::new(clip);
-        let (mut fast_m, mut scalar_m) = (vec![Mat4::IDENTITY; n], vec![Mat4::IDENTITY; n]);
+        let mut fast_m = vec![Mat4::IDENTITY; n];
         let mut worst = 0.0f64;
         for t in times(clip.duration) {
             sample_soa(&soa, &mut SoaCursor::default(), t, &mut pose);
-            sample_scalar(&model, clip, &mut ctx, t, &mut scalar);
+            model.evaluate_clip(c, &mut ctx, t, &mut scalar).unwrap();
             soa_local_to_model(model.skeleton.parents(), &pose, Mat4::IDENTITY, &mut fast_m);
-            local_to_model(
-                model.skeleton.parents(),
-                &scalar.local,
-                Mat4::IDENTITY,
-                &mut scalar_m,
-            );
-            worst = worst.max(mat_err(&fast_m, &scalar_m));
+            worst = worst.max(mat_err(&fast_m, &scalar.model));
         }
         eprintln!(
             "'{}': CUBICSPLINE in linear pieces, {} samples: {worst:.2e} relative",
