@@ -145,7 +145,7 @@ pub struct SoaClip {
 /// Union of the joint tracks' key times in `[0, duration]`, sorted; a time where some
 /// LINEAR/CUBICSPLINE track jumps (two keys at one time) appears twice. CUBICSPLINE
 /// intervals gain the interior times of their linear pieces ([`cubic_pieces`]).
-fn sample_times(clip: &Clip) -> Vec<(f32, bool)> {
+fn union_key_times(clip: &Clip) -> Vec<(f32, bool)> {
     fn add<V: Piecewise>(track: &Track<V>, out: &mut Vec<(f32, bool)>) {
         let t = &track.times;
         let scale = track
@@ -279,7 +279,7 @@ impl SoaClip {
                 joints,
             });
         }
-        let times = sample_times(clip);
+        let times = union_key_times(clip);
         if times.len() > MAX_SOA_SAMPLES {
             return Err(SoaClipError::TooManySamples {
                 clip: clip.name.clone(),

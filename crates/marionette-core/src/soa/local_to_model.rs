@@ -64,20 +64,24 @@ fn lane_products<const I: usize>(
     }
     let p = parents[j];
     if p == NO_PARENT {
-        let col = |k: usize| {
-            let [r0, r1, r2] = m[k].map(splat_lane::<I>);
-            Vec4::new(r0.x, r1.x, r2.x, if k == 3 { 1.0 } else { 0.0 })
-        };
+        let w = |k: usize| if k == 3 { 1.0 } else { 0.0 };
+        let col = |k: usize| Vec4::new(m[k][0][I], m[k][1][I], m[k][2][I], w(k));
         output[j] = root * Mat4::from_cols(col(0), col(1), col(2), col(3));
         return;
     }
     let pm = output[p as usize];
-    // The columns of `pm · local`, in `mul_affine`'s order.
     let col = |k: usize| {
         let [r0, r1, r2] = m[k].map(splat_lane::<I>);
-        pm.x_axis * r0 + pm.y_axis * r1 + pm.z_axis * r2
+        affine_column(&pm, r0, r1, r2)
     };
     output[j] = Mat4::from_cols(col(0), col(1), col(2), col(3) + pm.w_axis);
+}
+
+/// `p`'s linear part times a column whose x, y, z are broadcast in `bx, by, bz` (the
+/// operation order of glam's `Affine3A` product).
+#[inline(always)]
+fn affine_column(p: &Mat4, bx: Vec4, by: Vec4, bz: Vec4) -> Vec4 {
+    p.x_axis * bx + p.y_axis * by + p.z_axis * bz
 }
 
 /// `parent · local` for affine matrices (last rows (0, 0, 0, 1)), in the operation order of
@@ -85,7 +89,7 @@ fn lane_products<const I: usize>(
 #[inline(always)]
 pub(crate) fn mul_affine(p: &Mat4, c0: Vec4, c1: Vec4, c2: Vec4, c3: Vec4) -> Mat4 {
     // Swizzles broadcast a lane in one shuffle (`shufps`), without a trip through a scalar.
-    let col = |c: Vec4| p.x_axis * c.xxxx() + p.y_axis * c.yyyy() + p.z_axis * c.zzzz();
+    let col = |c: Vec4| affine_column(p, c.xxxx(), c.yyyy(), c.zzzz());
     Mat4::from_cols(col(c0), col(c1), col(c2), col(c3) + p.w_axis)
 }
 

@@ -33,6 +33,15 @@ pub struct QuantizationReport {
 /// Which channel of a group: 0 rotation, 1 translation, 2 scale.
 type ChannelId = (usize, usize);
 
+/// Components of channel `c` (rotation 4, translation and scale 3).
+fn channel_width(c: usize) -> usize {
+    if c == 0 {
+        4
+    } else {
+        3
+    }
+}
+
 impl SoaClip {
     /// A copy with 16-bit keys wherever the error stays under `settings`' threshold, and
     /// the report. `self` must be a lossless layout ([`SoaClip::from_clip`]) of a clip of
@@ -138,7 +147,7 @@ impl SoaClip {
                 if ch.offset == CONSTANT || !ch.quantized {
                     continue;
                 }
-                let width = if c == 0 { 4 } else { 3 };
+                let width = channel_width(c);
                 let r = ch.range as usize;
                 let step = (0..width)
                     .map(|k| candidate.ranges[r + width + k][lane])
@@ -178,7 +187,7 @@ impl SoaClip {
         // New offsets, and each quantized channel's range.
         for (g, keep) in keep_f32.iter().enumerate() {
             for (c, &keep) in keep.iter().enumerate() {
-                let width = if c == 0 { 4 } else { 3 };
+                let width = channel_width(c);
                 let src = *self.channel(g, c);
                 if src.offset == CONSTANT {
                     continue;
@@ -218,7 +227,7 @@ impl SoaClip {
         for s in 0..samples {
             for g in 0..self.groups.len() {
                 for c in 0..3 {
-                    let width = if c == 0 { 4 } else { 3 };
+                    let width = channel_width(c);
                     let (src, dst) = (*self.channel(g, c), *out.channel(g, c));
                     if src.offset == CONSTANT {
                         continue;

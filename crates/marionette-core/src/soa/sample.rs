@@ -145,14 +145,9 @@ fn trigonometric_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
 /// job checks). Allocates nothing.
 ///
 /// (An AVX2 build of this kernel, and one interpolating two groups' rotations eight lanes
-/// at a time, measured no faster on ozz's data: the time goes to loads, stores and
-/// per-group branches more than to arithmetic. See BENCHMARKS.md.)
+/// at a time, measured no faster on ozz's data: the time goes to loads and stores more than
+/// to arithmetic. See BENCHMARKS.md.)
 pub fn sample_soa(clip: &SoaClip, cursor: &mut SoaCursor, time: f32, output: &mut [SoaTransform]) {
-    sample_soa_body(clip, cursor, time, output);
-}
-
-#[inline(always)]
-fn sample_soa_body(clip: &SoaClip, cursor: &mut SoaCursor, time: f32, output: &mut [SoaTransform]) {
     let at = clip.locate(time, cursor);
     let (k0, k1) = (clip.sample_keys(at.s0), clip.sample_keys(at.s1));
     let alpha = Vec4::splat(at.alpha);
