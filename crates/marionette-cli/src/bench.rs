@@ -22,9 +22,7 @@ use crate::sample::resolve_clip;
 use clap::Args;
 use glam::{Mat4, Vec3};
 use marionette_core::blend::lerp_poses;
-use marionette_core::compress::{
-    CompressionSettings, UNITS_PER_CM_CENTIMETRES, UNITS_PER_CM_METRES,
-};
+use marionette_core::compress::CompressionSettings;
 use marionette_core::crowd::Crowd;
 use marionette_core::local_to_model::local_to_model;
 use marionette_core::skin::skin_vertices;
@@ -124,6 +122,27 @@ fn sample_into(
     .map_err(|e| e.to_string())
 }
 
+/// Clip times for `sample_forward`: advanced 1/60 s per call, looping.
+fn forward_times(duration: f32) -> impl FnMut() -> f32 {
+    let mut t = 0.0f32;
+    move || {
+        t += 1.0 / 60.0;
+        if t > duration {
+            t -= duration;
+        }
+        t
+    }
+}
+
+/// Clip times for `sample_random`: a fixed pseudo-random sequence in `[0, duration)`.
+fn random_times(duration: f32) -> impl FnMut() -> f32 {
+    let mut seed = 0x9E37_79B9u32;
+    move || {
+        seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        (seed >> 8) as f32 / (1u32 << 24) as f32 * duration
+    }
+}
+
 /// Median nanoseconds per call of `f`: warm-up, then 21 batches of about 2 ms each.
 fn median_ns(mut f: impl FnMut()) -> f64 {
     let warm = Instant::now();
@@ -169,31 +188,25 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     let mut buffers = model.pose_buffers();
 
     let mut ctx = SamplingContext::new(a);
-    let mut t = 0.0f32;
+    let mut next = forward_times(a.duration);
     let sample_forward = median_ns(|| {
-        t += 1.0 / 60.0;
-        if t > a.duration {
-            t -= a.duration;
-        }
         sample_into(
             model,
             a,
             &mut ctx,
-            t,
+            next(),
             &mut buffers.local,
             &mut buffers.weights,
         )
         .expect("validated sizes");
     });
-    let mut seed = 0x9E37_79B9u32;
+    let mut next = random_times(a.duration);
     let sample_random = median_ns(|| {
-        seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-        let time = (seed >> 8) as f32 / (1u32 << 24) as f32 * a.duration;
         sample_into(
             model,
             a,
             &mut ctx,
-            time,
+            next(),
             &mut buffers.local,
             &mut buffers.weights,
         )
@@ -289,40 +302,20 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     let groups = soa_a.group_count();
     let mut pose = vec![SoaTransform::IDENTITY; groups];
     let mut cursor = SoaCursor::default();
-    let mut t = 0.0f32;
-    let soa_forward = median_ns(|| {
-        t += 1.0 / 60.0;
-        if t > a.duration {
-            t -= a.duration;
-        }
-        sample_soa(&soa_a, &mut cursor, black_box(t), &mut pose);
-    });
-    let mut seed = 0x9E37_79B9u32;
-    let soa_random = median_ns(|| {
-        seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-        let time = (seed >> 8) as f32 / (1u32 << 24) as f32 * a.duration;
-        sample_soa(&soa_a, &mut cursor, time, &mut pose);
-    });
+    let mut next = forward_times(a.duration);
+    let soa_forward = median_ns(|| sample_soa(&soa_a, &mut cursor, black_box(next()), &mut pose));
+    let mut next = random_times(a.duration);
+    let soa_random = median_ns(|| sample_soa(&soa_a, &mut cursor, next(), &mut pose));
     // ACL's defaults, in the asset's units as `marionette compress` assumes them.
     let settings = CompressionSettings {
-        units_per_cm: if asset.format == "BVH" {
-            UNITS_PER_CM_CENTIMETRES
-        } else {
-            UNITS_PER_CM_METRES
-        },
+        units_per_cm: crate::compress::asset_units_per_cm(&asset),
         ..CompressionSettings::default()
     };
     let (soa_q, q_report) = soa_a
         .quantized(&model.skeleton, &settings)
         .map_err(|e| e.to_string())?;
-    let mut t = 0.0f32;
-    let q_forward = median_ns(|| {
-        t += 1.0 / 60.0;
-        if t > a.duration {
-            t -= a.duration;
-        }
-        sample_soa(&soa_q, &mut cursor, black_box(t), &mut pose);
-    });
+    let mut next = forward_times(a.duration);
+    let q_forward = median_ns(|| sample_soa(&soa_q, &mut cursor, black_box(next()), &mut pose));
     let mut soa_pose_b = pose.clone();
     sample_soa(
         &soa_b,

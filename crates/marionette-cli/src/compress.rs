@@ -107,17 +107,21 @@ fn expand(paths: &[PathBuf]) -> Result<Vec<(PathBuf, PathBuf)>, String> {
     Ok(files)
 }
 
+/// The unit an asset's file format implies: centimetres for BVH, metres otherwise (glTF).
+pub(crate) fn asset_units_per_cm(asset: &crate::load::Asset) -> f32 {
+    if asset.format == "BVH" {
+        UNITS_PER_CM_CENTIMETRES
+    } else {
+        UNITS_PER_CM_METRES
+    }
+}
+
 fn compress_file(path: &Path, out_stem: &Path, args: &CompressArgs) -> Result<Vec<Row>, String> {
     let asset = load(path)?;
-    let is_bvh = asset.format == "BVH";
     let settings = CompressionSettings {
         shell_distance_cm: args.shell,
         error_threshold_cm: args.error,
-        units_per_cm: args.units_per_cm.unwrap_or(if is_bvh {
-            UNITS_PER_CM_CENTIMETRES
-        } else {
-            UNITS_PER_CM_METRES
-        }),
+        units_per_cm: args.units_per_cm.unwrap_or(asset_units_per_cm(&asset)),
         ..CompressionSettings::default()
     };
     settings.validate().map_err(|e| e.to_string())?;
