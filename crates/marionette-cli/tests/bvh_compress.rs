@@ -1,11 +1,9 @@
 //! `.bvh` in `info`, and `marionette compress` on BVH takes and glTF files.
 
-use std::path::PathBuf;
 use std::process::Command;
 
-fn assets() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets")
-}
+mod common;
+use common::assets;
 
 fn marionette(args: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_marionette"))

@@ -2,25 +2,15 @@
 
 use serde_json::Value;
 use std::path::PathBuf;
-use std::process::Command;
+
+mod common;
+use common::run;
 
 fn fox() -> String {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../../assets/gltf/Fox.glb")
         .display()
         .to_string()
-}
-
-fn run(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_marionette"))
-        .args(args)
-        .output()
-        .expect("run marionette");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 fn sample(extra: &[&str]) -> Value {

@@ -7,12 +7,10 @@
 
 use serde_json::Value;
 use std::io::Read;
-use std::path::PathBuf;
 use std::process::Command;
 
-fn assets() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets")
-}
+mod common;
+use common::assets;
 
 fn reference(name: &str) -> Value {
     let dir = assets().join("reference/three/gltf");

@@ -3,7 +3,9 @@
 
 use serde_json::Value;
 use std::path::PathBuf;
-use std::process::Command;
+
+mod common;
+use common::run;
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -18,18 +20,6 @@ fn example() -> String {
         .join("assets/timelines/fox_walk_run.toml")
         .display()
         .to_string()
-}
-
-fn run(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_marionette"))
-        .args(args)
-        .output()
-        .expect("run marionette");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 fn json(args: &[&str]) -> Value {
