@@ -211,7 +211,17 @@ fn bench_json_has_every_stage() {
             v["ns_per_character"][stage].as_f64().unwrap() > 0.0,
             "{stage}"
         );
+        assert!(
+            v["scalar_ns_per_character"][stage].as_f64().unwrap() > 0.0,
+            "scalar {stage}"
+        );
     }
+    // The runtime clip and its 16-bit form, within ACL's 0.01 cm.
+    assert!(v["clip_bytes"].as_u64().unwrap() > 0);
+    let q = &v["quantized"];
+    assert!(q["clip_bytes"].as_u64().unwrap() <= v["clip_bytes"].as_u64().unwrap());
+    assert!(q["channels_16bit"].as_u64().unwrap() <= q["channels"].as_u64().unwrap());
+    assert!(q["max_error_cm"].as_f64().unwrap() <= 0.01);
     assert_eq!(v["crowd"][0]["characters"], 3);
     assert_eq!(v["crowd"][0]["threads"], 1);
     assert_one_line_error(
