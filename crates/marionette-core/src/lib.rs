@@ -16,10 +16,12 @@
 //! - Jobs read borrowed inputs and write caller-owned output slices; `run` validates
 //!   and then executes a kernel that never allocates.
 
+pub mod animator;
 pub mod blend;
 pub mod clip;
 pub mod compress;
 pub mod crossfade;
+#[cfg(feature = "rayon")]
 pub mod crowd;
 pub mod events;
 pub mod frames;
@@ -40,6 +42,10 @@ pub mod time;
 pub mod transform;
 pub mod vertex_cache;
 
+pub use animator::{
+    Animator, AnimatorError, AnimatorEvent, LayerMode, LayerSpec, MotionId, Play, Rig, RootMotion,
+    RootMotionSettings, SyncMode, Transition, TransitionMode,
+};
 pub use blend::{
     difference_clip, difference_pose, lerp_poses, AdditiveLayer, BlendError, BlendJob, BlendLayer,
     JointAccum, JointMask, DEFAULT_BLEND_THRESHOLD,

@@ -268,7 +268,7 @@ pub(crate) fn sample_value<V: Interpolate>(track: &Track<V>, t: f32, cursor: &mu
 
 /// Samples a `width`-wide track (morph weights) at `t` into `out[..width]`.
 #[inline]
-fn sample_wide(track: &Track<f32>, t: f32, cursor: &mut u32, out: &mut [f32]) {
+pub(crate) fn sample_wide(track: &Track<f32>, t: f32, cursor: &mut u32, out: &mut [f32]) {
     let loc = locate_key(&track.times, t, cursor);
     let (k, w) = (loc.key, track.width);
     let v = &track.values;

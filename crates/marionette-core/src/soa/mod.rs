@@ -10,6 +10,10 @@
 //! [`crate::blend::lerp_poses`], [`crate::local_to_model::local_to_model`],
 //! [`crate::Skin::skinning_matrices`].
 //!
+//! Layers run on SoA poses too: N-way weighted blends ([`accumulate_soa`], then
+//! [`finish_accum_soa`]), [`override_soa`] and [`additive_soa`], held to the scalar
+//! [`crate::blend::BlendJob`] within 1e-6.
+//!
 //! [`SoaClip::quantized`] stores 16-bit keys where the compression module's error metric
 //! allows (half the bytes, sampling 1.3× slower).
 //!
@@ -25,6 +29,7 @@
 mod avx;
 mod blend;
 mod clip;
+mod layers;
 mod local_to_model;
 mod palette;
 mod pose;
@@ -39,6 +44,9 @@ pub use blend::{lerp_soa_at, lerp_soa_kernel, lerp_soa_poses};
 pub use clip::{
     SoaClip, SoaClipError, SoaCursor, CUBIC_TOLERANCE, MAX_CUBIC_PIECES, MAX_SOA_BYTES,
     MAX_SOA_SAMPLES,
+};
+pub use layers::{
+    accumulate_soa, additive_soa, finish_accum_soa, lerp_weights, override_soa, soa_mask, SoaAccum,
 };
 pub use local_to_model::{soa_local_to_model, SoaLocalToModelJob};
 pub use palette::{

@@ -1,0 +1,511 @@
+//! [`Animator`]: one per character; the game ticks it once a frame and reads its pose.
+
+use std::sync::Arc;
+
+use glam::{Mat4, Vec4};
+
+use crate::soa::{
+    additive_soa, affine_palette_kernel, from_soa, lerp_weights, override_soa, soa_local_to_model,
+    SoaTransform,
+};
+use crate::time::MasterClock;
+use crate::transform::Transform;
+
+use super::error::AnimatorError;
+use super::events::{AnimatorEvent, EventSink};
+use super::inertial::VELOCITY_PROBE_SECS;
+use super::layer::{Layer, LayerMode, LayerSpec, LayerState, Scratch, Transition, TransitionMode};
+use super::motion::Play;
+use super::rig::{MotionId, Rig};
+use super::root_motion::{lerp_motion, RootMotion, RootMotionAccum};
+
+/// A skinning matrix as three rows of an affine 3×4 matrix (`row · (x, y, z, 1)`), the
+/// layout a vertex shader reads from a storage or uniform buffer.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
+pub struct AffineRows(pub [Vec4; 3]);
+
+impl AffineRows {
+    /// The rows of `m` (its last row is taken to be `0 0 0 1`).
+    #[must_use]
+    pub fn from_mat4(m: &Mat4) -> Self {
+        AffineRows([m.row(0), m.row(1), m.row(2)])
+    }
+}
+
+/// The bytes of a palette of [`AffineRows`] (48 bytes each, native-endian `f32`s), ready to
+/// upload.
+#[must_use]
+pub fn affine_rows_bytes(rows: &[AffineRows]) -> &[u8] {
+    // SAFETY: `AffineRows` is `repr(C)` of twelve `f32`s with no padding; any byte
+    // pattern of initialized floats is a valid `u8` slice of the same length.
+    unsafe { std::slice::from_raw_parts(rows.as_ptr().cast::<u8>(), std::mem::size_of_val(rows)) }
+}
+
+/// One character's animation state and outputs. Build it once (this allocates every buffer
+/// it will use); [`Animator::update`] allocates nothing and cannot fail.
+///
+/// Layers are fixed at construction (layer 0 at the bottom). Each plays motions — clips,
+/// blends, blend spaces ([`Rig`]) — started with [`Animator::play`] or
+/// [`Animator::transition`]; everything given to them is checked there.
+pub struct Animator {
+    rig: Arc<Rig>,
+    spawn_secs: f64,
+    time_secs: f64,
+    layers: Vec<Layer>,
+    scratch: Scratch,
+    probes: [Vec<SoaTransform>; 4],
+    local: Vec<SoaTransform>,
+    model: Vec<Mat4>,
+    palettes: Vec<Vec<Mat4>>,
+    weights: Vec<f32>,
+    events: EventSink,
+    root_delta: RootMotion,
+    root_total: RootMotionAccum,
+}
+
+impl Animator {
+    /// An animator of `rig` with `layers` (at least one), at character time 0.
+    pub fn new(rig: Arc<Rig>, layers: &[LayerSpec]) -> Result<Animator, AnimatorError> {
+        if layers.is_empty() {
+            return Err(AnimatorError::Invalid(
+                "an animator needs at least one layer".into(),
+            ));
+        }
+        if layers.len() > usize::from(u16::MAX) {
+            return Err(AnimatorError::Invalid(format!("{} layers", layers.len())));
+        }
+        let layers = layers
+            .iter()
+            .map(|spec| Layer::new(&rig, spec))
+            .collect::<Result<Vec<_>, _>>()?;
+        let model = &rig.model;
+        let rest = rig.rest.clone();
+        let mut a = Animator {
+            spawn_secs: 0.0,
+            time_secs: 0.0,
+            layers,
+            scratch: Scratch {
+                pose: rest.clone(),
+                weights: model.rest_weights().to_vec(),
+            },
+            probes: [rest.clone(), rest.clone(), rest.clone(), rest.clone()],
+            local: rest,
+            model: vec![Mat4::IDENTITY; model.skeleton.joint_count()],
+            palettes: model
+                .skins
+                .iter()
+                .map(|s| vec![Mat4::IDENTITY; s.joints.len()])
+                .collect(),
+            weights: model.rest_weights().to_vec(),
+            events: EventSink::new(),
+            root_delta: RootMotion::IDENTITY,
+            root_total: RootMotionAccum::default(),
+            rig,
+        };
+        a.compose();
+        Ok(a)
+    }
+
+    /// An animator with one full-body layer, `"base"`.
+    pub fn with_base_layer(rig: Arc<Rig>) -> Result<Animator, AnimatorError> {
+        Self::new(rig, &[LayerSpec::base("base")])
+    }
+
+    /// Places the character's spawn on `master`'s timeline: [`Animator::update_to`] then
+    /// takes global times of that clock.
+    pub fn spawned_at(mut self, master: &MasterClock) -> Self {
+        self.spawn_secs = master.now_secs() - self.time_secs;
+        self
+    }
+
+    /// The shared rig.
+    #[must_use]
+    pub fn rig(&self) -> &Arc<Rig> {
+        &self.rig
+    }
+
+    /// Character time since spawn, seconds.
+    #[must_use]
+    pub fn time_secs(&self) -> f64 {
+        self.time_secs
+    }
+
+    fn layer_index(&self, layer: usize) -> Result<usize, AnimatorError> {
+        if layer < self.layers.len() {
+            Ok(layer)
+        } else {
+            Err(AnimatorError::UnknownLayer(layer))
+        }
+    }
+
+    /// Index of the layer called `name`.
+    #[must_use]
+    pub fn find_layer(&self, name: &str) -> Option<usize> {
+        self.layers.iter().position(|l| l.name == name)
+    }
+
+    /// Cuts layer `layer` to `motion` (no transition).
+    pub fn play(
+        &mut self,
+        layer: usize,
+        motion: MotionId,
+        play: &Play,
+    ) -> Result<(), AnimatorError> {
+        let l = self.layer_index(layer)?;
+        self.layers[l].inertial.active = false;
+        self.layers[l].cut_to(&self.rig, motion, play, &mut self.scratch)?;
+        self.refresh();
+        Ok(())
+    }
+
+    /// Starts a transition of `layer` to `motion`: a cross-fade (optionally phase- or
+    /// marker-synced) or an inertialization. A transition started while another is in
+    /// flight takes the current output as its source, so nothing jumps.
+    pub fn transition(
+        &mut self,
+        layer: usize,
+        motion: MotionId,
+        play: &Play,
+        transition: &Transition,
+    ) -> Result<(), AnimatorError> {
+        let l = self.layer_index(layer)?;
+        match transition.mode {
+            TransitionMode::CrossFade => {
+                let now = self.time_secs;
+                self.layers[l].cross_fade(
+                    &self.rig,
+                    now,
+                    motion,
+                    play,
+                    transition,
+                    &mut self.scratch,
+                )?
+            }
+            TransitionMode::Inertialize => self.inertialize(l, motion, play, transition)?,
+        }
+        self.refresh();
+        Ok(())
+    }
+
+    /// A cross-fade of `secs` with `sync` (linear), looping the target at rate 1.
+    pub fn cross_fade(
+        &mut self,
+        layer: usize,
+        motion: MotionId,
+        secs: f64,
+        sync: super::SyncMode,
+    ) -> Result<(), AnimatorError> {
+        self.transition(
+            layer,
+            motion,
+            &Play::default(),
+            &Transition::cross_fade(secs).synced(sync),
+        )
+    }
+
+    fn inertialize(
+        &mut self,
+        l: usize,
+        motion: MotionId,
+        play: &Play,
+        transition: &Transition,
+    ) -> Result<(), AnimatorError> {
+        let secs = super::error::within(
+            "transition duration",
+            transition.duration_secs,
+            0.0,
+            f64::MAX,
+            "[0, ∞) s",
+        )?;
+        play.validate()?;
+        let rig = &self.rig;
+        let now = self.time_secs;
+        let h = VELOCITY_PROBE_SECS;
+        let [s0, s1, t0, t1] = &mut self.probes;
+        let layer = &mut self.layers[l];
+        let mut play = *play;
+        match transition.sync {
+            super::SyncMode::None => {}
+            super::SyncMode::Phase => {
+                if let Some(ratio) = layer.strongest_ratio() {
+                    play.start_ratio = ratio;
+                }
+            }
+            super::SyncMode::Markers => {
+                return Err(AnimatorError::Invalid(
+                    "marker sync is for cross-fades; inertialize with phase sync or none".into(),
+                ))
+            }
+        }
+        layer.evaluate_ahead(rig, now, 0.0, true, &mut self.scratch, s0);
+        layer.evaluate_ahead(rig, now, h, true, &mut self.scratch, s1);
+        layer.cut_to(rig, motion, &play, &mut self.scratch)?;
+        layer.evaluate_ahead(rig, now, 0.0, false, &mut self.scratch, t0);
+        layer.evaluate_ahead(rig, now, h, false, &mut self.scratch, t1);
+        layer.inertial.start(now, secs as f32, [s0, s1], [t0, t1]);
+        Ok(())
+    }
+
+    /// Sets the rate of the motion `layer` is transitioning to or playing (negative plays
+    /// in reverse, from where it is).
+    pub fn set_rate(&mut self, layer: usize, rate: f64) -> Result<(), AnimatorError> {
+        let l = self.layer_index(layer)?;
+        self.layers[l].set_rate(rate)
+    }
+
+    /// Moves `layer`'s weight to `weight` over `fade_secs` (0: at once).
+    pub fn set_layer_weight(
+        &mut self,
+        layer: usize,
+        weight: f32,
+        fade_secs: f64,
+    ) -> Result<(), AnimatorError> {
+        let l = self.layer_index(layer)?;
+        let now = self.time_secs;
+        self.layers[l].set_weight(now, weight, fade_secs)?;
+        self.refresh();
+        Ok(())
+    }
+
+    /// Sets the weights of the blend `layer` plays (one per clip of the blend).
+    pub fn set_blend_weights(
+        &mut self,
+        layer: usize,
+        weights: &[f32],
+    ) -> Result<(), AnimatorError> {
+        let l = self.layer_index(layer)?;
+        self.layers[l].set_blend_weights(weights)
+    }
+
+    /// Sets the parameter of the blend space `layer` plays.
+    pub fn set_blend_parameter(
+        &mut self,
+        layer: usize,
+        parameter: f32,
+    ) -> Result<(), AnimatorError> {
+        let l = self.layer_index(layer)?;
+        self.layers[l].set_blend_parameter(&self.rig, parameter)
+    }
+
+    /// What `layer` plays and the transition in flight.
+    pub fn layer_state(&self, layer: usize) -> Result<LayerState, AnimatorError> {
+        Ok(self.layers[self.layer_index(layer)?].state())
+    }
+
+    /// Number of layers.
+    #[must_use]
+    pub fn layer_count(&self) -> usize {
+        self.layers.len()
+    }
+
+    /// Advances by `dt_secs` (game time; non-finite or negative steps count as 0) and
+    /// computes the outputs. Allocates nothing.
+    pub fn update(&mut self, dt_secs: f64) {
+        let dt = if dt_secs.is_finite() {
+            dt_secs.max(0.0)
+        } else {
+            0.0
+        };
+        let (t0, t1) = (self.time_secs, self.time_secs + dt);
+        self.events.clear();
+        for (i, layer) in self.layers.iter_mut().enumerate() {
+            layer.advance(&self.rig, i, t0, t1, &mut self.events);
+        }
+        self.time_secs = t1;
+        for layer in &mut self.layers {
+            layer.evaluate(&self.rig, t1, &mut self.scratch);
+        }
+        self.compose();
+        if self.rig.root_motion.is_some() {
+            self.root_total.apply(&self.root_delta);
+        }
+    }
+
+    /// Advances to global time `global_secs` of the master clock the character was spawned
+    /// on (times before the current one are a step of 0).
+    pub fn update_to(&mut self, global_secs: f64) {
+        self.update(global_secs - self.spawn_secs - self.time_secs);
+    }
+
+    /// Recomputes the outputs at the current time after a command, without advancing.
+    fn refresh(&mut self) {
+        let t = self.time_secs;
+        for layer in &mut self.layers {
+            // Root motion is measured between updates; a refresh reports none.
+            layer.evaluate(&self.rig, t, &mut self.scratch);
+        }
+        self.compose();
+        self.root_delta = RootMotion::IDENTITY;
+    }
+
+    /// Layers → local pose, morph weights, root motion; then model matrices and palettes.
+    fn compose(&mut self) {
+        let rig = &self.rig;
+        self.local.copy_from_slice(&rig.rest);
+        self.weights.copy_from_slice(rig.model.rest_weights());
+        let mut root = RootMotion::IDENTITY;
+        let mut root_weight = 0.0f32;
+        for layer in &self.layers {
+            let w = layer.weight_now;
+            if w == 0.0 {
+                continue;
+            }
+            let mask = layer.mask.as_deref();
+            match layer.mode {
+                LayerMode::Override => {
+                    override_soa(&mut self.local, &layer.pose, w, mask);
+                    lerp_weights(&mut self.weights, &layer.weights, w);
+                    if layer.root_weight > 0.0 {
+                        let wr = w * layer.mask_root;
+                        root = if root_weight == 0.0 {
+                            layer.root_delta
+                        } else {
+                            lerp_motion(&root, &layer.root_delta, wr)
+                        };
+                        root_weight = root_weight.max(wr);
+                    }
+                }
+                LayerMode::Additive => {
+                    additive_soa(&mut self.local, &layer.pose, &layer.reference, w, mask);
+                    for ((o, &x), &r) in self
+                        .weights
+                        .iter_mut()
+                        .zip(&layer.weights)
+                        .zip(&layer.ref_weights)
+                    {
+                        *o += w * (x - r);
+                    }
+                }
+            }
+        }
+        self.root_delta = root;
+        let model = &rig.model;
+        soa_local_to_model(
+            model.skeleton.parents(),
+            &self.local,
+            Mat4::IDENTITY,
+            &mut self.model,
+        );
+        for ((skin, palette), &affine) in model
+            .skins
+            .iter()
+            .zip(&mut self.palettes)
+            .zip(&rig.affine_skins)
+        {
+            if affine {
+                affine_palette_kernel(&skin.joints, &skin.inverse_bind, &self.model, palette);
+            } else {
+                for ((o, &j), ibm) in palette.iter_mut().zip(&skin.joints).zip(&skin.inverse_bind) {
+                    *o = self.model[j as usize] * *ibm;
+                }
+            }
+        }
+    }
+
+    /// The local pose (SoA: four joints per element; see [`crate::soa`]).
+    #[must_use]
+    pub fn local_pose_soa(&self) -> &[SoaTransform] {
+        &self.local
+    }
+
+    /// The local pose, one transform per joint, into `out` (at least one per joint).
+    pub fn local_pose(&self, out: &mut [Transform]) {
+        let n = self.model.len().min(out.len());
+        from_soa(&self.local, &mut out[..n]);
+    }
+
+    /// Model-space matrix of every joint (attach a weapon, aim a camera).
+    #[must_use]
+    pub fn model_matrices(&self) -> &[Mat4] {
+        &self.model
+    }
+
+    /// Skinning palette of skin `skin` (one matrix per skin joint).
+    #[must_use]
+    pub fn palette(&self, skin: usize) -> &[Mat4] {
+        &self.palettes[skin]
+    }
+
+    /// Every skin's palette.
+    #[must_use]
+    pub fn palettes(&self) -> &[Vec<Mat4>] {
+        &self.palettes
+    }
+
+    /// Skin `skin`'s palette as GPU rows into `out` (see [`affine_rows_bytes`]).
+    pub fn palette_rows(&self, skin: usize, out: &mut [AffineRows]) {
+        for (o, m) in out.iter_mut().zip(&self.palettes[skin]) {
+            *o = AffineRows::from_mat4(m);
+        }
+    }
+
+    /// Morph weights, laid out by the model's morph slots.
+    #[must_use]
+    pub fn morph_weights(&self) -> &[f32] {
+        &self.weights
+    }
+
+    /// Events crossed by the last update, in the order crossed per layer and clip.
+    #[must_use]
+    pub fn events(&self) -> &[AnimatorEvent] {
+        &self.events.events
+    }
+
+    /// Events the last update crossed beyond [`super::MAX_EVENTS_PER_UPDATE`].
+    #[must_use]
+    pub fn events_dropped(&self) -> usize {
+        self.events.dropped
+    }
+
+    /// The name of an event.
+    #[must_use]
+    pub fn event_name(&self, event: &AnimatorEvent) -> &str {
+        &self.rig.events(event.clip as usize)[event.event as usize].name
+    }
+
+    /// The character motion of the last update, in the character's frame at its start
+    /// (identity without root motion): apply it as `C ← C · Δ`.
+    #[must_use]
+    pub fn root_motion_delta(&self) -> RootMotion {
+        self.root_delta
+    }
+
+    /// Every update's root motion composed since the animator was made (or
+    /// [`Animator::reset_root_motion`]).
+    #[must_use]
+    pub fn root_motion_total(&self) -> RootMotionAccum {
+        self.root_total
+    }
+
+    /// Starts accumulating root motion afresh.
+    pub fn reset_root_motion(&mut self) {
+        self.root_total = RootMotionAccum::default();
+    }
+
+    /// Fills a [`crate::PoseBuffers`] (local pose, model matrices, palettes, weights) from
+    /// the outputs, for code that consumes the scalar path's buffers.
+    pub fn write_pose_buffers(
+        &self,
+        buffers: &mut crate::PoseBuffers,
+    ) -> Result<(), AnimatorError> {
+        let n = self.model.len();
+        if buffers.local.len() < n
+            || buffers.model.len() < n
+            || buffers.weights.len() < self.weights.len()
+            || buffers.palettes.len() < self.palettes.len()
+        {
+            return Err(AnimatorError::Invalid(
+                "pose buffers are not sized for this model".into(),
+            ));
+        }
+        self.local_pose(&mut buffers.local);
+        buffers.model[..n].copy_from_slice(&self.model);
+        buffers.weights[..self.weights.len()].copy_from_slice(&self.weights);
+        for (o, p) in buffers.palettes.iter_mut().zip(&self.palettes) {
+            o.clear();
+            o.extend_from_slice(p);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,834 @@
+//! A layer of the animator: the motions playing in it (at most [`MAX_SLOTS`] at once while
+//! transitions overlap), its fades and its inertialization, evaluated into one SoA pose.
+
+use glam::Vec4;
+
+use crate::blend::{JointMask, DEFAULT_BLEND_THRESHOLD};
+use crate::crossfade::FadeCurve;
+use crate::soa::{accumulate_soa, finish_accum_soa, soa_mask, SoaAccum, SoaTransform};
+
+use super::error::{finite, within, AnimatorError};
+use super::events::EventSink;
+use super::inertial::Inertialization;
+use super::motion::{sample_member, MotionState, Play};
+use super::rig::{MotionId, MotionKind, Rig, MAX_MEMBERS};
+use super::root_motion::{MotionSum, RootMotion};
+use super::sample::sample_weights;
+
+/// Most motions one layer plays at once (a transition interrupted by another keeps both
+/// sources fading out; past this the faintest source is dropped).
+pub const MAX_SLOTS: usize = 4;
+
+/// Intervals of the Simpson rule that integrates a sync group's phase across a fade.
+const SIMPSON_INTERVALS: usize = 16;
+
+/// How a layer combines with the layers below it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum LayerMode {
+    /// Replaces the pose below by its weight (and mask): `lerp(below, layer, w·mask)`.
+    #[default]
+    Override,
+    /// Adds its clips' motion relative to their first frame: `below ∘ Δ^(w·mask)`.
+    Additive,
+}
+
+/// A layer of an [`super::Animator`], given at construction.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LayerSpec {
+    pub name: String,
+    pub mode: LayerMode,
+    /// Initial weight in `[0, 1]` (additive layers: any finite value).
+    pub weight: f32,
+    /// Per-joint weights (an upper body, a face).
+    pub mask: Option<JointMask>,
+}
+
+impl LayerSpec {
+    /// A full-body override layer of weight 1.
+    #[must_use]
+    pub fn base(name: &str) -> Self {
+        LayerSpec {
+            name: name.to_string(),
+            mode: LayerMode::Override,
+            weight: 1.0,
+            mask: None,
+        }
+    }
+
+    /// An override layer restricted by `mask`.
+    #[must_use]
+    pub fn masked(name: &str, weight: f32, mask: JointMask) -> Self {
+        LayerSpec {
+            name: name.to_string(),
+            mode: LayerMode::Override,
+            weight,
+            mask: Some(mask),
+        }
+    }
+
+    /// An additive layer, optionally masked.
+    #[must_use]
+    pub fn additive(name: &str, weight: f32, mask: Option<JointMask>) -> Self {
+        LayerSpec {
+            name: name.to_string(),
+            mode: LayerMode::Additive,
+            weight,
+            mask,
+        }
+    }
+}
+
+/// How a transition keeps the clips in step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum SyncMode {
+    /// The target starts where its `Play` says and runs on its own clock.
+    #[default]
+    None,
+    /// The target starts at the source's phase, and both advance as one sync group whose
+    /// cycle slides from the source's to the target's (feet stay in step).
+    Phase,
+    /// As `Phase`, but the target starts at the source's position between its sync markers
+    /// (both clips need markers, [`Rig::set_markers`]).
+    Markers,
+}
+
+/// How a transition blends.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum TransitionMode {
+    /// Source and target are both evaluated and blended by the fade weight.
+    #[default]
+    CrossFade,
+    /// Only the target is evaluated; the source's offset decays (see [`super::inertial`]).
+    Inertialize,
+}
+
+/// A transition to a new motion.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transition {
+    pub duration_secs: f64,
+    pub curve: FadeCurve,
+    pub sync: SyncMode,
+    pub mode: TransitionMode,
+}
+
+impl Transition {
+    /// A linear cross-fade of `secs`.
+    #[must_use]
+    pub fn cross_fade(secs: f64) -> Self {
+        Transition {
+            duration_secs: secs,
+            curve: FadeCurve::Linear,
+            sync: SyncMode::None,
+            mode: TransitionMode::CrossFade,
+        }
+    }
+
+    /// An inertialized transition of `secs`.
+    #[must_use]
+    pub fn inertialize(secs: f64) -> Self {
+        Transition {
+            mode: TransitionMode::Inertialize,
+            ..Self::cross_fade(secs)
+        }
+    }
+
+    /// The same transition with `sync`.
+    #[must_use]
+    pub fn synced(self, sync: SyncMode) -> Self {
+        Transition { sync, ..self }
+    }
+
+    /// The same transition with `curve`.
+    #[must_use]
+    pub fn with_curve(self, curve: FadeCurve) -> Self {
+        Transition { curve, ..self }
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Slot {
+    pub active: bool,
+    pub state: MotionState,
+    /// Weight when the running fade began.
+    pub base_weight: f32,
+    /// Weight after the last update.
+    pub weight: f32,
+    /// Advances with the layer's sync group.
+    pub grouped: bool,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Fade {
+    pub start_secs: f64,
+    pub duration_secs: f64,
+    pub curve: FadeCurve,
+    pub target: usize,
+}
+
+impl Fade {
+    fn progress(&self, t: f64) -> f64 {
+        self.curve
+            .weight((t - self.start_secs) / self.duration_secs)
+    }
+}
+
+/// A layer weight moving linearly to a new value.
+#[derive(Clone, Copy, Debug)]
+struct WeightFade {
+    from: f32,
+    to: f32,
+    start_secs: f64,
+    secs: f64,
+}
+
+impl WeightFade {
+    fn at(&self, t: f64) -> f32 {
+        if self.secs <= 0.0 || t >= self.start_secs + self.secs {
+            return self.to;
+        }
+        let x = ((t - self.start_secs) / self.secs).clamp(0.0, 1.0) as f32;
+        self.from + (self.to - self.from) * x
+    }
+}
+
+/// The state of a layer a caller can inspect.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LayerState {
+    /// The motion being transitioned to (or playing), if any.
+    pub motion: Option<MotionId>,
+    /// The transition in flight: the motion it comes from (the strongest source) and its
+    /// progress in `[0, 1)`.
+    pub transition: Option<(Option<MotionId>, f32)>,
+    /// Phase of the current motion in `[0, 1]`.
+    pub ratio: f64,
+    /// The layer's weight.
+    pub weight: f32,
+}
+
+pub(crate) struct Layer {
+    pub name: String,
+    pub mode: LayerMode,
+    pub mask: Option<Vec<Vec4>>,
+    /// Mask weight at the root-motion joint (1 without a mask).
+    pub mask_root: f32,
+    weight: WeightFade,
+    pub weight_now: f32,
+    pub slots: Vec<Slot>,
+    pub target: Option<usize>,
+    pub fade: Option<Fade>,
+    pub inertial: Inertialization,
+    accum: Vec<SoaAccum>,
+    ref_accum: Vec<SoaAccum>,
+    pub pose: Vec<SoaTransform>,
+    pub reference: Vec<SoaTransform>,
+    pub weights: Vec<f32>,
+    pub ref_weights: Vec<f32>,
+    pub root_delta: RootMotion,
+    pub root_weight: f32,
+    old_progress: [f64; MAX_MEMBERS],
+}
+
+/// Scratch shared by the layers of one animator.
+pub(crate) struct Scratch {
+    pub pose: Vec<SoaTransform>,
+    pub weights: Vec<f32>,
+}
+
+impl Layer {
+    pub(crate) fn new(rig: &Rig, spec: &LayerSpec) -> Result<Layer, AnimatorError> {
+        let joints = rig.model.skeleton.joint_count();
+        let w = f64::from(spec.weight);
+        match spec.mode {
+            LayerMode::Override => within("layer weight", w, 0.0, 1.0, "[0, 1]")?,
+            LayerMode::Additive => finite("layer weight", w)?,
+        };
+        let mask = match &spec.mask {
+            Some(m) if m.weights().len() != joints => {
+                return Err(AnimatorError::Invalid(format!(
+                    "layer '{}': mask has {} weights for {joints} joints",
+                    spec.name,
+                    m.weights().len()
+                )))
+            }
+            Some(m) => Some(soa_mask(m.weights())),
+            None => None,
+        };
+        let mask_root = match (&spec.mask, &rig.root_motion) {
+            (Some(m), Some(e)) => m.weights()[e.settings.joint as usize],
+            _ => 1.0,
+        };
+        let groups = rig.rest.len();
+        let n_weights = rig.model.rest_weights().len();
+        Ok(Layer {
+            name: spec.name.clone(),
+            mode: spec.mode,
+            mask,
+            mask_root,
+            weight: WeightFade {
+                from: spec.weight,
+                to: spec.weight,
+                start_secs: 0.0,
+                secs: 0.0,
+            },
+            weight_now: spec.weight,
+            slots: vec![Slot::default(); MAX_SLOTS],
+            target: None,
+            fade: None,
+            inertial: Inertialization::with_joints(joints),
+            accum: vec![SoaAccum::ZERO; groups],
+            ref_accum: vec![SoaAccum::ZERO; groups],
+            pose: rig.rest.clone(),
+            reference: rig.rest.clone(),
+            weights: rig.model.rest_weights().to_vec(),
+            ref_weights: vec![0.0; n_weights],
+            root_delta: RootMotion::IDENTITY,
+            root_weight: 0.0,
+            old_progress: [0.0; MAX_MEMBERS],
+        })
+    }
+
+    pub(crate) fn set_weight(
+        &mut self,
+        now: f64,
+        weight: f32,
+        secs: f64,
+    ) -> Result<(), AnimatorError> {
+        let w = f64::from(weight);
+        match self.mode {
+            LayerMode::Override => within("layer weight", w, 0.0, 1.0, "[0, 1]")?,
+            LayerMode::Additive => finite("layer weight", w)?,
+        };
+        within("layer weight fade", secs, 0.0, f64::MAX, "[0, ∞) s")?;
+        self.weight = WeightFade {
+            from: self.weight_now,
+            to: weight,
+            start_secs: now,
+            secs,
+        };
+        if secs == 0.0 {
+            self.weight_now = weight;
+        }
+        Ok(())
+    }
+
+    /// The slot being transitioned to.
+    pub(crate) fn target_state(&self) -> Option<&MotionState> {
+        self.target.map(|t| &self.slots[t].state)
+    }
+
+    pub(crate) fn target_state_mut(&mut self) -> Option<&mut MotionState> {
+        self.target.map(|t| &mut self.slots[t].state)
+    }
+
+    pub(crate) fn state(&self) -> LayerState {
+        let motion = self.target_state().map(|s| s.motion);
+        let transition = self.fade.map(|f| {
+            let from = (0..MAX_SLOTS)
+                .filter(|&k| k != f.target && self.slots[k].active)
+                .max_by(|&a, &b| {
+                    self.slots[a]
+                        .base_weight
+                        .total_cmp(&self.slots[b].base_weight)
+                })
+                .map(|k| self.slots[k].state.motion);
+            (from, self.slots[f.target].weight)
+        });
+        LayerState {
+            motion,
+            transition,
+            ratio: self.target_state().map_or(0.0, MotionState::ratio),
+            weight: self.weight_now,
+        }
+    }
+
+    /// Phase of the strongest playing motion.
+    pub(crate) fn strongest_ratio(&self) -> Option<f64> {
+        (0..MAX_SLOTS)
+            .filter(|&k| self.slots[k].active)
+            .max_by(|&a, &b| self.slots[a].weight.total_cmp(&self.slots[b].weight))
+            .map(|k| self.slots[k].state.ratio())
+    }
+
+    /// Stops everything and plays `motion` at full weight from now.
+    pub(crate) fn cut_to(
+        &mut self,
+        rig: &Rig,
+        motion: MotionId,
+        play: &Play,
+        scratch: &mut Scratch,
+    ) -> Result<(), AnimatorError> {
+        let mut state = std::mem::take(&mut self.slots[0].state);
+        let started = state.start(rig, motion, play);
+        self.slots[0].state = state;
+        started?;
+        for s in &mut self.slots[1..] {
+            s.active = false;
+        }
+        let s = &mut self.slots[0];
+        s.active = true;
+        s.weight = 1.0;
+        s.base_weight = 1.0;
+        s.grouped = false;
+        self.target = Some(0);
+        self.fade = None;
+        prime_root(rig, &mut self.slots[0].state, scratch);
+        Ok(())
+    }
+
+    /// Starts a cross-fade (inertialized transitions are set up by the animator).
+    pub(crate) fn cross_fade(
+        &mut self,
+        rig: &Rig,
+        now: f64,
+        motion: MotionId,
+        play: &Play,
+        transition: &Transition,
+        scratch: &mut Scratch,
+    ) -> Result<(), AnimatorError> {
+        let secs = within(
+            "transition duration",
+            transition.duration_secs,
+            0.0,
+            f64::MAX,
+            "[0, ∞) s",
+        )?;
+        let source = (0..MAX_SLOTS)
+            .filter(|&k| self.slots[k].active)
+            .max_by(|&a, &b| self.slots[a].weight.total_cmp(&self.slots[b].weight));
+        let Some(source) = source.filter(|_| secs > 0.0) else {
+            return self.cut_to(rig, motion, play, scratch);
+        };
+        let free = (0..MAX_SLOTS)
+            .find(|&k| !self.slots[k].active)
+            .unwrap_or_else(|| {
+                // Drop the faintest source other than the strongest.
+                (0..MAX_SLOTS)
+                    .filter(|&k| k != source)
+                    .min_by(|&a, &b| self.slots[a].weight.total_cmp(&self.slots[b].weight))
+                    .unwrap_or(0)
+            });
+        // Set the new motion up in the free slot's storage; nothing changes on error.
+        let mut state = std::mem::take(&mut self.slots[free].state);
+        if let Err(e) = state.start(rig, motion, play) {
+            self.slots[free].state = state;
+            return Err(e);
+        }
+        let grouped = match transition.sync {
+            SyncMode::None => false,
+            SyncMode::Phase => {
+                state.set_ratio(self.slots[source].state.ratio());
+                true
+            }
+            SyncMode::Markers => {
+                let src = &self.slots[source].state;
+                let m = &src.members()[0];
+                let (Some(from), Some(to)) = (
+                    rig.clips[m.clip as usize].markers.as_ref(),
+                    rig.clips[state.members[0].clip as usize].markers.as_ref(),
+                ) else {
+                    self.slots[free].state = state;
+                    return Err(AnimatorError::Invalid(
+                        "marker sync needs sync markers on both clips".into(),
+                    ));
+                };
+                let phase = from.marker_phase(m.local_secs(m.progress_secs));
+                let d = f64::from(rig.clips[state.members[0].clip as usize].duration);
+                state.set_ratio(to.local_secs(phase) / d);
+                true
+            }
+        };
+        if self.slots[free].active {
+            // The dropped source's weight goes to the others in proportion.
+            let lost = self.slots[free].weight;
+            let keep = 1.0 - lost;
+            for (k, s) in self.slots.iter_mut().enumerate() {
+                if k != free && s.active && keep > 0.0 {
+                    s.weight /= keep;
+                }
+            }
+        }
+        if grouped {
+            self.slots[source].grouped = true;
+            state.delay_secs = 0.0;
+        }
+        for s in self.slots.iter_mut().filter(|s| s.active) {
+            s.base_weight = s.weight;
+        }
+        prime_root(rig, &mut state, scratch);
+        self.slots[free] = Slot {
+            active: true,
+            state,
+            base_weight: 0.0,
+            weight: 0.0,
+            grouped,
+        };
+        self.target = Some(free);
+        self.fade = Some(Fade {
+            start_secs: now,
+            duration_secs: secs,
+            curve: transition.curve,
+            target: free,
+        });
+        Ok(())
+    }
+
+    /// Weight of slot `k` at character time `t` under the running fade.
+    fn slot_weight_at(&self, k: usize, t: f64) -> f32 {
+        match self.fade {
+            Some(f) => {
+                let x = f.progress(t) as f32;
+                if k == f.target {
+                    x
+                } else {
+                    self.slots[k].base_weight * (1.0 - x)
+                }
+            }
+            None => self.slots[k].weight,
+        }
+    }
+
+    /// `1 / cycle` of the sync group at `t` (cycles per second).
+    fn group_rate_at(&self, rig: &Rig, t: f64, cycles: &[f64; MAX_SLOTS]) -> f64 {
+        let (mut w, mut wc) = (0.0, 0.0);
+        for k in 0..MAX_SLOTS {
+            let s = &self.slots[k];
+            if s.active && s.grouped {
+                let wk = f64::from(self.slot_weight_at(k, t));
+                w += wk;
+                wc += wk * cycles[k];
+            }
+        }
+        let _ = rig;
+        if w > 0.0 && wc.is_finite() && wc > 0.0 {
+            w / wc
+        } else {
+            0.0
+        }
+    }
+
+    /// Cycles the sync group advances from `t0` to `t1`.
+    fn group_cycles(&self, rig: &Rig, t0: f64, t1: f64) -> f64 {
+        let mut cycles = [f64::INFINITY; MAX_SLOTS];
+        for (k, s) in self.slots.iter().enumerate() {
+            if s.active && s.grouped {
+                cycles[k] = s.state.cycle_secs(rig);
+            }
+        }
+        let fade_end = self.fade.map(|f| f.start_secs + f.duration_secs);
+        let mut total = 0.0;
+        let mut a = t0;
+        if let Some(end) = fade_end {
+            let b = t1.min(end);
+            if b > a {
+                let h = (b - a) / SIMPSON_INTERVALS as f64;
+                let mut sum =
+                    self.group_rate_at(rig, a, &cycles) + self.group_rate_at(rig, b, &cycles);
+                for i in 1..SIMPSON_INTERVALS {
+                    let c = if i % 2 == 1 { 4.0 } else { 2.0 };
+                    sum += c * self.group_rate_at(rig, a + h * i as f64, &cycles);
+                }
+                total += sum * h / 3.0;
+                a = b;
+            }
+        }
+        if t1 > a {
+            // Weights are constant from here on (at their values at the end of the fade).
+            total += (t1 - a) * self.group_rate_at(rig, t1.max(fade_end.unwrap_or(t1)), &cycles);
+        }
+        total
+    }
+
+    /// Advances the layer from `t0` to `t1`: weights, fades, progress and events.
+    pub(crate) fn advance(
+        &mut self,
+        rig: &Rig,
+        index: usize,
+        t0: f64,
+        t1: f64,
+        events: &mut EventSink,
+    ) {
+        let dt = t1 - t0;
+        self.weight_now = self.weight.at(t1);
+        let group = if self.slots.iter().any(|s| s.active && s.grouped) {
+            self.group_cycles(rig, t0, t1)
+        } else {
+            0.0
+        };
+        for k in 0..MAX_SLOTS {
+            if !self.slots[k].active {
+                continue;
+            }
+            let weight_end = self.slot_weight_at(k, t1);
+            let slot = &mut self.slots[k];
+            let state = &mut slot.state;
+            for (o, m) in self.old_progress.iter_mut().zip(state.members()) {
+                *o = m.progress_secs;
+            }
+            if slot.grouped {
+                state.advance_cycles(group);
+            } else {
+                let wait = state.delay_secs.min(dt);
+                state.delay_secs -= wait;
+                state.advance_secs(rig, (dt - wait) * state.rate.abs());
+            }
+            let slot_weight = slot.weight.max(weight_end);
+            for (i, m) in state.members().iter().enumerate() {
+                let track = &rig.clips[m.clip as usize].events;
+                if track.events().is_empty() {
+                    continue;
+                }
+                let (p0, p1) = (self.old_progress[i], m.progress_secs);
+                let weight = self.weight_now * slot_weight * m.weight;
+                events.collect(track, &m.playback, p0, p1, t0, t1, index, m.clip, weight);
+            }
+        }
+        // Fade weights at t1; a finished fade leaves its target alone.
+        if let Some(f) = self.fade {
+            for k in 0..MAX_SLOTS {
+                if self.slots[k].active {
+                    self.slots[k].weight = self.slot_weight_at(k, t1);
+                }
+            }
+            if t1 >= f.start_secs + f.duration_secs {
+                for (k, s) in self.slots.iter_mut().enumerate() {
+                    if k != f.target {
+                        s.active = false;
+                    }
+                }
+                let s = &mut self.slots[f.target];
+                s.weight = 1.0;
+                s.base_weight = 1.0;
+                s.grouped = false;
+                self.fade = None;
+            }
+        }
+    }
+
+    /// Samples and blends the layer's motions at their current progress into `self.pose`
+    /// (and morph weights, the additive reference and the root-motion delta).
+    pub(crate) fn evaluate(&mut self, rig: &Rig, now: f64, scratch: &mut Scratch) {
+        let additive = self.mode == LayerMode::Additive;
+        self.accum.fill(SoaAccum::ZERO);
+        self.weights.fill(0.0);
+        if additive {
+            self.ref_accum.fill(SoaAccum::ZERO);
+            self.ref_weights.fill(0.0);
+        }
+        let mut weight_sum = 0.0f32;
+        let mut root = MotionSum::default();
+        let offsets = rig.model.weight_offsets();
+        for slot in self.slots.iter_mut().filter(|s| s.active) {
+            let slot_weight = slot.weight;
+            let mut motion = MotionSum::default();
+            for m in slot.state.members_mut() {
+                let w = slot_weight * m.weight;
+                if w <= 0.0 {
+                    m.root_valid = false;
+                    continue;
+                }
+                let clip = &rig.clips[m.clip as usize];
+                scratch.pose.copy_from_slice(&rig.rest);
+                let mut cursor = m.cursor;
+                let d = sample_member(rig, m, &mut cursor, m.progress_secs, &mut scratch.pose);
+                m.cursor = cursor;
+                if let (Some(d), Some(r)) = (d, clip.root) {
+                    let n = m.root_pass(m.progress_secs);
+                    if m.root_valid {
+                        let delta = m
+                            .root
+                            .inverse()
+                            .then(&r.loop_motion.pow(n - m.root_pass))
+                            .then(&d);
+                        motion.add(&delta, m.weight);
+                    }
+                    m.root = d;
+                    m.root_pass = n;
+                    m.root_valid = true;
+                }
+                accumulate_soa(&mut self.accum, &scratch.pose, w, None);
+                scratch.weights.copy_from_slice(rig.model.rest_weights());
+                let local = m.local_secs(m.progress_secs) as f32;
+                sample_weights(&clip.weights, local, offsets, &mut scratch.weights);
+                for (o, &x) in self.weights.iter_mut().zip(&scratch.weights) {
+                    *o += w * x;
+                }
+                weight_sum += w;
+                if additive {
+                    accumulate_soa(&mut self.ref_accum, &clip.first_pose, w, None);
+                    for (o, &x) in self.ref_weights.iter_mut().zip(&clip.first_weights) {
+                        *o += w * x;
+                    }
+                }
+            }
+            if let Some(m) = motion.finish_weighted() {
+                root.add(&m, slot_weight);
+            }
+        }
+        finish_accum_soa(
+            &self.accum,
+            &rig.rest,
+            DEFAULT_BLEND_THRESHOLD,
+            &mut self.pose,
+        );
+        normalize_weights(&mut self.weights, weight_sum, rig.model.rest_weights());
+        if additive {
+            finish_accum_soa(
+                &self.ref_accum,
+                &rig.rest,
+                DEFAULT_BLEND_THRESHOLD,
+                &mut self.reference,
+            );
+            normalize_weights(&mut self.ref_weights, weight_sum, rig.model.rest_weights());
+        }
+        self.inertial.apply(now, &mut self.pose);
+        self.root_weight = if root.finish_weighted().is_some() {
+            1.0
+        } else {
+            0.0
+        };
+        self.root_delta = root.finish();
+    }
+
+    /// The layer's output `ahead_secs` from now (with any inertialization offset) into
+    /// `out`, changing nothing; `with_offset: false` leaves the offset out.
+    pub(crate) fn evaluate_ahead(
+        &mut self,
+        rig: &Rig,
+        now: f64,
+        ahead_secs: f64,
+        with_offset: bool,
+        scratch: &mut Scratch,
+        out: &mut [SoaTransform],
+    ) {
+        self.accum.fill(SoaAccum::ZERO);
+        let mut progress = [0.0f64; MAX_MEMBERS];
+        for slot in self.slots.iter().filter(|s| s.active && s.weight > 0.0) {
+            slot.state.progress_ahead(rig, ahead_secs, &mut progress);
+            for (m, &p) in slot.state.members().iter().zip(&progress) {
+                let w = slot.weight * m.weight;
+                if w <= 0.0 {
+                    continue;
+                }
+                scratch.pose.copy_from_slice(&rig.rest);
+                let mut cursor = m.cursor;
+                sample_member(rig, m, &mut cursor, p, &mut scratch.pose);
+                accumulate_soa(&mut self.accum, &scratch.pose, w, None);
+            }
+        }
+        finish_accum_soa(&self.accum, &rig.rest, DEFAULT_BLEND_THRESHOLD, out);
+        if with_offset {
+            self.inertial.peek(now + ahead_secs, out);
+        }
+    }
+
+    /// Sets the current motion's blend weights (a blend's members, in order).
+    pub(crate) fn set_blend_weights(&mut self, weights: &[f32]) -> Result<(), AnimatorError> {
+        let state = self
+            .target_state_mut()
+            .ok_or_else(|| AnimatorError::Invalid("the layer plays nothing".into()))?;
+        if weights.len() != state.count {
+            return Err(AnimatorError::Blend(format!(
+                "{} weights for a motion of {} clips",
+                weights.len(),
+                state.count
+            )));
+        }
+        if let Some(w) = weights.iter().find(|w| !(w.is_finite() && **w >= 0.0)) {
+            return Err(AnimatorError::Blend(format!(
+                "weight {w} must be finite and >= 0"
+            )));
+        }
+        let total: f32 = weights.iter().sum();
+        if total <= 0.0 {
+            return Err(AnimatorError::Blend("all weights are 0".into()));
+        }
+        for (m, &w) in state.members_mut().iter_mut().zip(weights) {
+            m.weight = w / total;
+        }
+        Ok(())
+    }
+
+    /// Sets the current blend space's parameter.
+    pub(crate) fn set_blend_parameter(&mut self, rig: &Rig, x: f32) -> Result<(), AnimatorError> {
+        finite("blend parameter", f64::from(x))?;
+        let state = self
+            .target_state_mut()
+            .ok_or_else(|| AnimatorError::Invalid("the layer plays nothing".into()))?;
+        let MotionKind::Space1D(space) = &rig.motions[state.motion.0 as usize].kind else {
+            return Err(AnimatorError::Invalid(format!(
+                "'{}' is not a blend space",
+                rig.motion_name(state.motion)
+            )));
+        };
+        let pairs = space.weights(x)?;
+        for m in state.members_mut() {
+            m.weight = 0.0;
+        }
+        // Members follow the space's points in order, so the point index is the member.
+        for (clip, w) in pairs {
+            let i = space.points().iter().position(|p| p.1 == clip).unwrap_or(0);
+            state.members[i].weight += w;
+        }
+        Ok(())
+    }
+
+    /// Changes the current motion's rate; a change of sign turns it around in place.
+    pub(crate) fn set_rate(&mut self, rate: f64) -> Result<(), AnimatorError> {
+        finite("rate", rate)?;
+        let state = self
+            .target_state_mut()
+            .ok_or_else(|| AnimatorError::Invalid("the layer plays nothing".into()))?;
+        let flip = (rate < 0.0) != (state.rate < 0.0);
+        state.rate = rate;
+        if flip {
+            for m in state.members_mut() {
+                let s = m.playback.state_at_progress(m.progress_secs);
+                let d = m.playback.duration_secs();
+                let sign = if rate < 0.0 { -1.0 } else { 1.0 };
+                let count = m
+                    .playback
+                    .passes()
+                    .filter(|_| m.playback.loop_mode() != crate::LoopMode::Once)
+                    .map(|p| p as u32);
+                let pb =
+                    crate::playback::Playback::new(d, 0.0, sign, m.playback.loop_mode(), count)?;
+                let base = s.pass as f64 * d;
+                m.progress_secs = if pb.pass_reversed(s.pass) {
+                    base + (d - s.local_secs)
+                } else {
+                    base + s.local_secs
+                };
+                m.playback = pb;
+                m.root_pass = m.root_pass(m.progress_secs);
+            }
+        }
+        Ok(())
+    }
+}
+
+fn normalize_weights(weights: &mut [f32], sum: f32, rest: &[f32]) {
+    if sum > 0.0 {
+        for w in weights.iter_mut() {
+            *w /= sum;
+        }
+    } else {
+        weights.copy_from_slice(rest);
+    }
+}
+
+/// Samples a just-started motion's members at their start so the first update reports the
+/// root motion from there.
+pub(crate) fn prime_root(rig: &Rig, state: &mut MotionState, scratch: &mut Scratch) {
+    if rig.root_motion.is_none() {
+        return;
+    }
+    for m in state.members_mut() {
+        scratch.pose.copy_from_slice(&rig.rest);
+        let mut cursor = m.cursor;
+        if let Some(d) = sample_member(rig, m, &mut cursor, m.progress_secs, &mut scratch.pose) {
+            m.root = d;
+            m.root_pass = m.root_pass(m.progress_secs);
+            m.root_valid = true;
+        }
+    }
+}
