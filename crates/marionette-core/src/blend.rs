@@ -912,8 +912,10 @@ mod tests {
     }
 
     proptest::proptest! {
+        // Weights summing to at least DEFAULT_BLEND_THRESHOLD (0.1): below it the rest pose
+        // fills in, by design.
         #[test]
-        fn blend_of_identical_poses_is_that_pose(seed in 0u32..1000, w1 in 0.01f32..5.0, w2 in 0.01f32..5.0) {
+        fn blend_of_identical_poses_is_that_pose(seed in 0u32..1000, w1 in 0.05f32..5.0, w2 in 0.05f32..5.0) {
             let a = pose(seed, 4);
             let rest = pose(seed + 1, 4);
             let out = run(&[layer(&a, w1), layer(&a, w2)], &[], &rest);

@@ -159,6 +159,63 @@ fn hot_paths_allocate_nothing() {
             .unwrap();
     });
 
+    // An animator with three layers (base cross-fading Walk → Run with phase sync, an
+    // upper-body override playing a 1D blend space, an additive layer), events and root
+    // motion: 1,000 updates, the transition in flight throughout.
+    {
+        use marionette_core::animator::{
+            Animator, LayerSpec, MotionId, Play, Rig, RootMotionSettings, SyncMode, Transition,
+        };
+        use marionette_core::blend::JointMask;
+        use marionette_core::events::ClipEvent;
+        use std::sync::Arc;
+        let model = Arc::new(model.clone());
+        let mut rig = Rig::new(model.clone()).unwrap();
+        let hip = model.skeleton.find_by_name("b_Hip_01").unwrap();
+        rig.set_root_motion(RootMotionSettings::new(hip)).unwrap();
+        rig.set_events(
+            1,
+            vec![ClipEvent {
+                name: "step".into(),
+                time_secs: 0.1,
+            }],
+        )
+        .unwrap();
+        let space = rig
+            .add_blend_space_1d("speed", &[(0.0, 1), (1.0, 2)])
+            .unwrap();
+        let rig = Arc::new(rig);
+        let neck = model.skeleton.find_by_name("b_Neck_04").unwrap();
+        let upper = JointMask::subtree(&model.skeleton, neck, 1.0, 0.0).unwrap();
+        let mut a = Animator::new(
+            rig,
+            &[
+                LayerSpec::base("base"),
+                LayerSpec::masked("upper", 0.5, upper.clone()),
+                LayerSpec::additive("additive", 0.3, Some(upper)),
+            ],
+        )
+        .unwrap();
+        a.play(0, MotionId(1), &Play::repeat(1.0)).unwrap();
+        a.play(1, space, &Play::repeat(1.0)).unwrap();
+        a.set_blend_parameter(1, 0.4).unwrap();
+        a.play(2, MotionId(0), &Play::repeat(1.0)).unwrap();
+        a.update(0.1);
+        let fade = Transition::cross_fade(1e6).synced(SyncMode::Phase);
+        a.transition(0, MotionId(2), &Play::repeat(1.0), &fade)
+            .unwrap();
+        a.update(1.0 / 60.0);
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let mut events = 0;
+        for _ in 0..1000 {
+            a.update(1.0 / 60.0);
+            events += a.events().len();
+        }
+        let n = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        assert_eq!(n, 0, "1,000 animator updates allocated {n} times");
+        assert!(events > 0 && a.layer_state(0).unwrap().transition.is_some());
+    }
+
     // The crowd runs on a one-thread pool: on two threads rayon's work stealing itself
     // (crossbeam's epoch bookkeeping) allocates now and then, which is rayon's, not the
     // update's; one thread runs exactly the same per-character code.

@@ -47,14 +47,16 @@ pub fn affine_rows_bytes(rows: &[AffineRows]) -> &[u8] {
 ///
 /// Layers are fixed at construction (layer 0 at the bottom). Each plays motions — clips,
 /// blends, blend spaces ([`Rig`]) — started with [`Animator::play`] or
-/// [`Animator::transition`]; everything given to them is checked there.
+/// [`Animator::transition`]; everything given to them is checked there. A clone is an
+/// independent copy of the character's state (it shares the rig).
+#[derive(Clone)]
 pub struct Animator {
     rig: Arc<Rig>,
     spawn_secs: f64,
     time_secs: f64,
     layers: Vec<Layer>,
     scratch: Scratch,
-    probes: [Vec<SoaTransform>; 4],
+    probes: [Vec<SoaTransform>; 6],
     local: Vec<SoaTransform>,
     model: Vec<Mat4>,
     palettes: Vec<Vec<Mat4>>,
@@ -89,7 +91,7 @@ impl Animator {
                 pose: rest.clone(),
                 weights: model.rest_weights().to_vec(),
             },
-            probes: [rest.clone(), rest.clone(), rest.clone(), rest.clone()],
+            probes: std::array::from_fn(|_| rest.clone()),
             local: rest,
             model: vec![Mat4::IDENTITY; model.skeleton.joint_count()],
             palettes: model
@@ -222,7 +224,7 @@ impl Animator {
         let rig = &self.rig;
         let now = self.time_secs;
         let h = VELOCITY_PROBE_SECS;
-        let [s0, s1, t0, t1] = &mut self.probes;
+        let [s0, s1, s2, t0, t1, t2] = &mut self.probes;
         let layer = &mut self.layers[l];
         let mut play = *play;
         match transition.sync {
@@ -238,12 +240,16 @@ impl Animator {
                 ))
             }
         }
-        layer.evaluate_ahead(rig, now, 0.0, true, &mut self.scratch, s0);
-        layer.evaluate_ahead(rig, now, h, true, &mut self.scratch, s1);
+        layer.evaluate_ahead(rig, now, -h, true, &mut self.scratch, s0);
+        layer.evaluate_ahead(rig, now, 0.0, true, &mut self.scratch, s1);
+        layer.evaluate_ahead(rig, now, h, true, &mut self.scratch, s2);
         layer.cut_to(rig, motion, &play, &mut self.scratch)?;
         layer.evaluate_ahead(rig, now, 0.0, false, &mut self.scratch, t0);
         layer.evaluate_ahead(rig, now, h, false, &mut self.scratch, t1);
-        layer.inertial.start(now, secs as f32, [s0, s1], [t0, t1]);
+        layer.evaluate_ahead(rig, now, 2.0 * h, false, &mut self.scratch, t2);
+        layer
+            .inertial
+            .start(now, secs as f32, [s0, s1, s2], [t0, t1, t2]);
         Ok(())
     }
 

@@ -114,38 +114,53 @@ impl Inertialization {
         }
     }
 
-    /// Starts decaying from the source poses at `t` and `t + h` (`src0`, `src1`) onto the
-    /// target poses at the same times (`tgt0`, `tgt1`).
+    /// Starts decaying the offset between the source and the target at `start_secs`.
+    /// `src` holds the source at `t − h`, `t`, `t + h` and `tgt` the target at `t`,
+    /// `t + h`, `t + 2h` ([`VELOCITY_PROBE_SECS`]): the offset's velocity is the source's
+    /// central difference minus the target's one-sided second-order difference (both
+    /// O(h²); the target has no past).
     pub(crate) fn start(
         &mut self,
         start_secs: f64,
         blend_secs: f32,
-        src: [&[SoaTransform]; 2],
-        tgt: [&[SoaTransform]; 2],
+        src: [&[SoaTransform]; 3],
+        tgt: [&[SoaTransform]; 3],
     ) {
         let h = VELOCITY_PROBE_SECS as f32;
         for (j, o) in self.offsets.iter_mut().enumerate() {
             let (g, i) = (j / LANES, j % LANES);
-            let (s0, s1) = (src[0][g].lane(i), src[1][g].lane(i));
-            let (t0, t1) = (tgt[0][g].lane(i), tgt[1][g].lane(i));
-            let dt0 = s0.translation - t0.translation;
-            let dt1 = s1.translation - t1.translation;
-            let r0 = log_rotation(s0.rotation * t0.rotation.conjugate());
-            let r1 = log_rotation(s1.rotation * t1.rotation.conjugate());
-            let ds0 = s0.scale - t0.scale;
-            let ds1 = s1.scale - t1.scale;
-            let q = |x0: Vec3, x1: Vec3| -> [Quintic; 3] {
-                let v = (x1 - x0) / h;
+            let x = [src[0][g].lane(i), src[1][g].lane(i), src[2][g].lane(i)];
+            let t = [tgt[0][g].lane(i), tgt[1][g].lane(i), tgt[2][g].lane(i)];
+            let central = |a: Vec3, c: Vec3| (c - a) / (2.0 * h);
+            let forward = |a: Vec3, b: Vec3, c: Vec3| (-3.0 * a + 4.0 * b - c) / (2.0 * h);
+            let quintics = |x0: Vec3, v: Vec3| -> [Quintic; 3] {
                 [
                     Quintic::new(x0.x, v.x, blend_secs),
                     Quintic::new(x0.y, v.y, blend_secs),
                     Quintic::new(x0.z, v.z, blend_secs),
                 ]
             };
+            let translation = quintics(
+                x[1].translation - t[0].translation,
+                central(x[0].translation, x[2].translation)
+                    - forward(t[0].translation, t[1].translation, t[2].translation),
+            );
+            let scale = quintics(
+                x[1].scale - t[0].scale,
+                central(x[0].scale, x[2].scale) - forward(t[0].scale, t[1].scale, t[2].scale),
+            );
+            // r(t) = log(X(t)·T(t)⁻¹): the partial derivatives in X and in T add up.
+            let r = |xq: glam::Quat, tq: glam::Quat| log_rotation(xq * tq.conjugate());
+            let (x0, t0) = (x[1].rotation, t[0].rotation);
+            let rotation = quintics(
+                r(x0, t0),
+                central(r(x[0].rotation, t0), r(x[2].rotation, t0))
+                    + forward(r(x0, t0), r(x0, t[1].rotation), r(x0, t[2].rotation)),
+            );
             *o = JointOffset {
-                translation: q(dt0, dt1),
-                rotation: q(r0, r1),
-                scale: q(ds0, ds1),
+                translation,
+                rotation,
+                scale,
             };
         }
         self.active = blend_secs > 0.0;

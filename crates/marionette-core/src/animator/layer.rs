@@ -205,6 +205,7 @@ pub struct LayerState {
     pub weight: f32,
 }
 
+#[derive(Clone)]
 pub(crate) struct Layer {
     pub name: String,
     pub mode: LayerMode,
@@ -229,6 +230,7 @@ pub(crate) struct Layer {
 }
 
 /// Scratch shared by the layers of one animator.
+#[derive(Clone)]
 pub(crate) struct Scratch {
     pub pose: Vec<SoaTransform>,
     pub weights: Vec<f32>,
