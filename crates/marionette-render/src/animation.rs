@@ -18,7 +18,8 @@ pub struct FrameOptions {
     /// Orbit angles, degrees (see [`Camera`]).
     pub yaw_deg: f32,
     pub pitch_deg: f32,
-    /// Camera distance, metres; `None` frames the animated bounds of the whole clip.
+    /// Camera distance, in the model's units; `None` frames the animated bounds of the whole
+    /// clip.
     pub distance: Option<f32>,
     /// Draw bones as lines and joints as dots, on top.
     pub skeleton: bool,
@@ -113,15 +114,46 @@ pub fn render_poses(
     count: usize,
     bounds: &Aabb,
     options: &FrameOptions,
-    mut pose: impl FnMut(usize, &mut PoseBuffers) -> Result<(), RenderError>,
+    pose: impl FnMut(usize, &mut PoseBuffers) -> Result<(), RenderError>,
     mut progress: impl FnMut(usize),
 ) -> Result<(Vec<Frame>, Vec<String>), RenderError> {
+    let mut frames = Vec::with_capacity(count);
+    let warnings = render_poses_each(
+        gpu,
+        model,
+        materials,
+        count,
+        bounds,
+        options,
+        pose,
+        |i, f| {
+            frames.push(f);
+            progress(i);
+            Ok(())
+        },
+    )?;
+    Ok((frames, warnings))
+}
+
+/// As [`render_poses`], but each frame goes to `frame(index, frame)` as soon as it is
+/// rendered (e.g. into a [`crate::GifWriter`]) instead of being kept; an error from it stops
+/// the rendering. Returns the model's rendering warnings.
+#[allow(clippy::too_many_arguments)]
+pub fn render_poses_each(
+    gpu: &Gpu,
+    model: &Model,
+    materials: Option<&Materials>,
+    count: usize,
+    bounds: &Aabb,
+    options: &FrameOptions,
+    mut pose: impl FnMut(usize, &mut PoseBuffers) -> Result<(), RenderError>,
+    mut frame: impl FnMut(usize, Frame) -> Result<(), RenderError>,
+) -> Result<Vec<String>, RenderError> {
     let mut scene = GpuModel::new(gpu, model, materials)?;
     let renderer = Renderer::new(gpu, options.width, options.height)?;
     let camera = Camera::framing(bounds, options.yaw_deg, options.pitch_deg, options.distance);
     let view = View::new(camera);
     let mut buffers = model.pose_buffers();
-    let mut frames = Vec::with_capacity(count);
     for i in 0..count {
         pose(i, &mut buffers)?;
         scene.update(gpu, model, &buffers)?;
@@ -132,13 +164,13 @@ pub fn render_poses(
         if options.skeleton {
             overlay.add_skeleton(model, &buffers, bounds.diagonal() * 0.006);
         }
-        frames.push(renderer.render(
+        let f = renderer.render(
             gpu,
             &scene,
             &view,
             (!overlay.is_empty()).then_some(&overlay),
-        )?);
-        progress(i);
+        )?;
+        frame(i, f)?;
     }
-    Ok((frames, scene.warnings))
+    Ok(scene.warnings)
 }

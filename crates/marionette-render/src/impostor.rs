@@ -26,7 +26,7 @@ use glam::Vec3;
 use marionette_core::{Model, PoseBuffers};
 use marionette_gltf::Materials;
 use std::fs::File;
-use std::io::{BufReader, BufWriter};
+use std::io::BufReader;
 use std::path::Path;
 
 /// How the views are framed.
@@ -212,37 +212,12 @@ pub fn write_gif_delays(
             delays_cs.len()
         )));
     }
-    let (w, h) = (first.width, first.height);
-    if w > u32::from(u16::MAX) || h > u32::from(u16::MAX) {
-        return Err(enc(format!("{w}x{h} is larger than GIF allows")));
-    }
-    let file = File::create(path).map_err(|e| RenderError::Io {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
-    let mut encoder = gif::Encoder::new(BufWriter::new(file), w as u16, h as u16, &[])
-        .map_err(|e| enc(e.to_string()))?;
-    encoder
-        .set_repeat(if looping {
-            gif::Repeat::Infinite
-        } else {
-            gif::Repeat::Finite(0)
-        })
-        .map_err(|e| enc(e.to_string()))?;
+    let mut gif = crate::output::GifWriter::create(path, first.width, first.height, looping)?
+        .replacing_frames();
     for (f, &delay) in frames.iter().zip(delays_cs) {
-        if (f.width, f.height) != (w, h) {
-            return Err(enc("frames differ in size".into()));
-        }
-        let mut rgba = f.rgba.clone();
-        let mut frame = gif::Frame::from_rgba_speed(w as u16, h as u16, &mut rgba, 10);
-        frame.delay = delay;
-        // Each frame replaces the previous one (transparent pixels must not show it).
-        frame.dispose = gif::DisposalMethod::Background;
-        encoder
-            .write_frame(&frame)
-            .map_err(|e| enc(e.to_string()))?;
+        gif.push(f.clone(), delay)?;
     }
-    Ok(())
+    gif.finish()
 }
 
 /// A decoded GIF: full-size RGBA frames (each sub-image composited at its position onto a

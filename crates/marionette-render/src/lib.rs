@@ -48,11 +48,14 @@ mod renderer;
 mod scene;
 pub mod shapes;
 
-pub use animation::{render_clip, render_poses, FrameOptions};
+pub use animation::{render_clip, render_poses, render_poses_each, FrameOptions};
 pub use camera::{clip_bounds, pose_bounds, Aabb, Camera};
 pub use error::{RenderError, DRIVER_HINT};
 pub use gpu::{Gpu, OverlayVertex, COLOR_FORMAT, DEPTH_FORMAT, SAMPLE_COUNT};
-pub use output::{contact_sheet, write_gif, write_gif_looping, write_png};
-pub use overlay::Overlay;
+pub use output::{
+    contact_sheet, gif_delays, write_atomically, write_gif, write_gif_frames, write_gif_looping,
+    write_png, GifWriter,
+};
+pub use overlay::{skeleton_bones, Overlay, SkeletonBones};
 pub use renderer::{Frame, Renderer, View};
 pub use scene::{DeformedPrimitive, GpuModel};

@@ -47,31 +47,21 @@ impl Overlay {
         }
     }
 
-    /// Bones (joint to parent) and joints (small octahedra of radius `dot_radius`, metres).
-    /// Shows the skins' joints, or every node when the model has no skin.
+    /// Bones and joints (small octahedra of radius `dot_radius`, model units) as
+    /// [`skeleton_bones`] picks them.
     pub fn add_skeleton(&mut self, model: &Model, pose: &PoseBuffers, dot_radius: f32) {
-        let n = model.skeleton.joint_count().min(pose.model.len());
-        let mut shown = vec![model.skins.is_empty(); n];
-        for s in &model.skins {
-            for &j in &s.joints {
-                if let Some(x) = shown.get_mut(j as usize) {
-                    *x = true;
-                }
-            }
-        }
+        let picked = skeleton_bones(model);
         let bone = [1.0, 0.85, 0.1, 1.0];
         let dot = [1.0, 0.2, 0.1, 1.0];
-        for j in 0..n {
-            if !shown[j] {
-                continue;
-            }
-            let p = pose.model[j].w_axis.truncate();
-            let parent = model.skeleton.parents()[j];
-            if parent != NO_PARENT && shown.get(parent as usize) == Some(&true) {
-                let q = pose.model[parent as usize].w_axis.truncate();
+        let at = |j: usize| pose.model.get(j).map(|m| m.w_axis.truncate());
+        for &(child, parent) in &picked.bones {
+            if let (Some(p), Some(q)) = (at(child), at(parent)) {
                 self.lines_on_top.push(vertex(q, bone));
                 self.lines_on_top.push(vertex(p, bone));
             }
+        }
+        for &j in &picked.joints {
+            let Some(p) = at(j) else { continue };
             let r = dot_radius;
             for sx in [-r, r] {
                 for sy in [-r, r] {
@@ -90,4 +80,47 @@ impl Overlay {
     pub fn is_empty(&self) -> bool {
         self.lines.is_empty() && self.lines_on_top.is_empty() && self.triangles_on_top.is_empty()
     }
+}
+
+/// The joints and bones the skeleton overlay draws.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct SkeletonBones {
+    /// Joints drawn as dots, ascending.
+    pub joints: Vec<usize>,
+    /// Bones as (joint, drawn ancestor), both in `joints`.
+    pub bones: Vec<(usize, usize)>,
+}
+
+/// What `--skeleton` draws: the skins' joints and the nodes that carry a mesh of their own
+/// (rigid parts), each joined to its nearest drawn ancestor. Helper nodes outside the skins
+/// (IK targets and poles, scene roots, cameras) are left out, and so are bones to them.
+/// A model without skins or meshes (BVH, `.mcc`) shows every joint.
+#[must_use]
+pub fn skeleton_bones(model: &Model) -> SkeletonBones {
+    let n = model.skeleton.joint_count();
+    let parents = model.skeleton.parents();
+    let mut shown = vec![model.skins.is_empty() && model.instances.is_empty(); n];
+    let joints_of_skins = model.skins.iter().flat_map(|s| s.joints.iter().copied());
+    let rigid = model
+        .instances
+        .iter()
+        .filter(|i| i.skin.is_none())
+        .map(|i| i.joint);
+    for j in joints_of_skins.chain(rigid) {
+        if let Some(x) = shown.get_mut(j as usize) {
+            *x = true;
+        }
+    }
+    let mut out = SkeletonBones::default();
+    for j in (0..n).filter(|&j| shown[j]) {
+        out.joints.push(j);
+        let mut p = parents[j];
+        while p != NO_PARENT && !shown[p as usize] {
+            p = parents[p as usize];
+        }
+        if p != NO_PARENT {
+            out.bones.push((j, p as usize));
+        }
+    }
+    out
 }
