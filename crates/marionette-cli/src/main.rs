@@ -59,8 +59,40 @@ enum Command {
     Bench(bench::BenchArgs),
 }
 
+/// Headless, Mesa's Vulkan loader probes Wayland, and libwayland prints
+/// `XDG_RUNTIME_DIR is invalid or not set` when the variable is unset or not an absolute
+/// path to a folder. Before any GPU work (and before any thread exists), point it at a
+/// private folder of ours (mode 0700) so nothing is printed; a valid value is kept.
+fn quiet_runtime_dir() {
+    use std::path::Path;
+    let valid = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| {
+        let d = Path::new(&d);
+        d.is_absolute() && d.is_dir()
+    });
+    if valid {
+        return;
+    }
+    #[cfg(unix)]
+    let owner = {
+        use std::os::unix::fs::MetadataExt;
+        std::fs::metadata("/proc/self").map_or_else(|_| std::process::id(), |m| m.uid())
+    };
+    #[cfg(not(unix))]
+    let owner = std::process::id();
+    let dir = std::env::temp_dir().join(format!("marionette-runtime-{owner}"));
+    let mut builder = std::fs::DirBuilder::new();
+    #[cfg(unix)]
+    std::os::unix::fs::DirBuilderExt::mode(&mut builder, 0o700);
+    if (builder.create(&dir).is_ok() || dir.is_dir()) && dir.is_absolute() {
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if matches!(cli.command, Command::Render(_) | Command::BakeSprites(_)) {
+        quiet_runtime_dir();
+    }
     let result = match cli.command {
         Command::Info { file, json } => sprite_cmd::run_info(&file, json),
         Command::Sample(args) => sprite_cmd::run_sample(&args),
