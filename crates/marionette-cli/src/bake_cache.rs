@@ -19,13 +19,13 @@ use std::path::PathBuf;
 #[derive(Args)]
 pub struct BakeCacheArgs {
     pub file: PathBuf,
-    /// Clip name or index.
+    /// Clip name or index (default: the first clip).
     #[arg(long)]
-    pub clip: String,
-    /// Frames per second of the cache.
-    #[arg(long)]
+    pub clip: Option<String>,
+    /// Frames per second of the cache (> 0).
+    #[arg(long, allow_negative_numbers = true)]
     pub fps: f32,
-    /// Output PC2 file.
+    /// Output PC2 file (written when the bake succeeds).
     #[arg(long)]
     pub out: PathBuf,
     /// Print the report as JSON.
@@ -35,6 +35,18 @@ pub struct BakeCacheArgs {
 
 /// Resolves a clip name or index (the same rules and message as `sample --clip`).
 pub use crate::sample::resolve_clip as clip_index;
+
+/// `--clip` resolved, or the first clip (saying so on stderr) when it is not given.
+pub fn first_clip_or(asset: &Asset, clip: Option<&str>) -> Result<usize, String> {
+    match clip {
+        Some(name) => clip_index(asset, name),
+        None if asset.model.clips.is_empty() => clip_index(asset, "0"),
+        None => {
+            eprintln!("{}", crate::render::playing_first_clip(asset));
+            Ok(0)
+        }
+    }
+}
 
 /// Evaluates a clip and deforms every primitive of every instance.
 pub struct Deformer<'a> {
@@ -188,8 +200,12 @@ struct Report {
 }
 
 pub fn run(args: &BakeCacheArgs) -> Result<(), String> {
+    if !(args.fps.is_finite() && args.fps > 0.0) {
+        return Err(format!("--fps {} must be a finite number > 0", args.fps));
+    }
+    crate::load::check_out_file("--out", &args.out)?;
     let asset = load(&args.file)?;
-    let clip = clip_index(&asset, &args.clip)?;
+    let clip = first_clip_or(&asset, args.clip.as_deref())?;
     let b = bake(&asset, clip, args.fps)?;
     let pc2 = marionette_pointcache::Pc2 {
         vertex_count: b.cache.vertex_count(),
@@ -197,7 +213,8 @@ pub fn run(args: &BakeCacheArgs) -> Result<(), String> {
         sample_rate: 1.0,
         positions: b.cache.positions().to_vec(),
     };
-    marionette_pointcache::save_pc2(&pc2, &args.out).map_err(|e| e.to_string())?;
+    let bytes = marionette_pointcache::write_pc2(&pc2).map_err(|e| e.to_string())?;
+    crate::load::write_output(&args.out, &bytes)?;
     let r = Report {
         file: args.file.display().to_string(),
         clip: asset.model.clips[clip].name.clone(),

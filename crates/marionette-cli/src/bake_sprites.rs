@@ -39,20 +39,20 @@ use std::path::{Path, PathBuf};
 pub struct BakeSpritesArgs {
     /// A skinned model with clips (.glb/.gltf; .bvh/.mcc are drawn as their skeleton).
     pub file: PathBuf,
-    /// Clip name or index.
+    /// Clip name or index (default: the first clip).
     #[arg(long)]
-    pub clip: String,
-    /// View directions around the model (rows of the sheet).
-    #[arg(long, default_value_t = 8)]
+    pub clip: Option<String>,
+    /// View directions around the model (rows of the sheet), 1..=64.
+    #[arg(long, default_value_t = 8, allow_negative_numbers = true)]
     pub directions: u32,
-    /// Frames per direction, evenly spaced over one loop of the clip (columns).
-    #[arg(long, default_value_t = 8)]
+    /// Frames per direction, evenly spaced over one loop of the clip (columns), 1..=256.
+    #[arg(long, default_value_t = 8, allow_negative_numbers = true)]
     pub frames: u32,
     /// The sheet image, SHEET.png; the JSON is written beside it as SHEET.json.
     #[arg(long)]
     pub out: PathBuf,
     /// Cell size in pixels, WIDTHxHEIGHT.
-    #[arg(long, default_value = "128x128", value_parser = parse_size)]
+    #[arg(long, default_value = "128x128", value_parser = parse_size, allow_hyphen_values = true)]
     pub size: (u32, u32),
     /// Camera pitch above the horizon, degrees (the same for every direction).
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
@@ -112,10 +112,22 @@ pub fn run(args: &BakeSpritesArgs) -> Result<(), String> {
         _ => return Err(format!("--out '{}' must end in .png", out.display())),
     }
     let json_out = json_path(out);
+    crate::load::check_out_file("--out", out)?;
+    if json_out.is_dir() {
+        return Err(format!(
+            "{} (the sheet's JSON) is a directory",
+            json_out.display()
+        ));
+    }
     let asset = load(&args.file)?;
     let model = &asset.model;
-    let c =
-        resolve_clip(&asset, &args.clip).map_err(|e| format!("{}: {e}", args.file.display()))?;
+    let c = match args.clip.as_deref() {
+        Some(name) => {
+            resolve_clip(&asset, name).map_err(|e| format!("{}: {e}", args.file.display()))?
+        }
+        None => crate::bake_cache::first_clip_or(&asset, None)
+            .map_err(|e| format!("{}: {e}", args.file.display()))?,
+    };
     let clip = &model.clips[c];
     let duration = f64::from(clip.duration);
     if !(duration.is_finite() && duration > 0.0) {
@@ -232,9 +244,13 @@ pub fn run(args: &BakeSpritesArgs) -> Result<(), String> {
         "camera_distance": framing.camera_distance,
         "fov_y_deg": framing.fov_y_deg,
     });
+    let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n";
+    // Both files are written atomically; if the JSON fails, the new PNG is taken back.
     write_png(out, &image).map_err(|e| e.to_string())?;
-    let text = serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?;
-    std::fs::write(&json_out, text + "\n").map_err(|e| format!("{}: {e}", json_out.display()))?;
+    if let Err(e) = crate::load::write_output(&json_out, text.as_bytes()) {
+        let _ = std::fs::remove_file(out);
+        return Err(e);
+    }
     eprintln!(
         "wrote {} ({}x{} px: {n_count} frames x {d_count} directions of {w}x{h}, {:.0} ms each) and {} using {}",
         out.display(),

@@ -21,14 +21,14 @@ pub struct CompressArgs {
     #[arg(long)]
     pub clip: Option<String>,
     /// Error threshold, centimetres (ACL: 0.01).
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     pub error: f32,
     /// Virtual-vertex shell distance, centimetres (ACL: 3).
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
     pub shell: f32,
     /// Asset units per centimetre. Default: 0.01 for glTF (metres), 1 for BVH
     /// (centimetres); CMU takes need 0.177165 (their unit is inch / 0.45).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub units_per_cm: Option<f32>,
     /// Write `.mcc` compressed clips (skeleton + clip, readable by info/sample/render): a
     /// file for a single clip, else a folder receiving `<file stem>.<clip index>.mcc`,
@@ -190,6 +190,13 @@ fn compress_file(path: &Path, out_stem: &Path, args: &CompressArgs) -> Result<Ve
 
 /// Runs the command.
 pub fn run(args: &CompressArgs) -> Result<(), String> {
+    // Inputs and --out are checked before any work (and before anything is printed).
+    for f in args.files.iter().filter(|f| !f.is_dir()) {
+        crate::load::check_input(f, &[])?;
+    }
+    if let Some(out) = &args.out {
+        check_out(out)?;
+    }
     let files = expand(&args.files)?;
     if files.is_empty() {
         return Err("no .gltf, .glb or .bvh files found".into());
@@ -234,8 +241,12 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
             println!("{v}");
         }
     } else {
+        let width = rows
+            .iter()
+            .map(|r| r.file.chars().count())
+            .fold(28, usize::max);
         println!(
-            "{:<28} {:<22} {:>6} {:>7} {:>10} {:>10} {:>7} {:>9} {:>9} {:>7}",
+            "{:<width$} {:<22} {:>6} {:>7} {:>10} {:>10} {:>7} {:>9} {:>9} {:>7}",
             "file",
             "clip",
             "joints",
@@ -247,13 +258,12 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
             "p99 cm",
             "secs"
         );
+        // The paths as given or found under a folder argument, so files of the same name
+        // in different folders stay apart.
         for r in &rows {
-            let file = Path::new(&r.file)
-                .file_name()
-                .map(|f| f.to_string_lossy().into_owned())
-                .unwrap_or_default();
+            let file = &r.file;
             println!(
-                "{:<28} {:<22} {:>6} {:>7} {:>10} {:>10} {:>7.2} {:>9.5} {:>9.5} {:>7.3}",
+                "{:<width$} {:<22} {:>6} {:>7} {:>10} {:>10} {:>7.2} {:>9.5} {:>9.5} {:>7.3}",
                 file,
                 r.clip,
                 r.joints,
@@ -282,9 +292,39 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
     }
 }
 
+/// `--out`: an existing folder, a new folder, or an `.mcc` file in an existing folder.
+fn check_out(out: &Path) -> Result<(), String> {
+    if out.is_dir() {
+        return Ok(());
+    }
+    if out.exists() {
+        return crate::load::check_out_file("--out", out);
+    }
+    let is_file = out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcc"));
+    if is_file {
+        crate::load::check_out_file("--out", out)
+    } else {
+        Ok(())
+    }
+}
+
 fn write_outputs(out: &Path, rows: &[Row]) -> Result<(), String> {
+    let is_file = !out.is_dir()
+        && (out.exists()
+            || out
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("mcc")));
     if rows.len() == 1 && !out.is_dir() {
-        return std::fs::write(out, &rows[0].bytes).map_err(|e| format!("{}: {e}", out.display()));
+        return crate::load::write_output(out, &rows[0].bytes);
+    }
+    if is_file {
+        return Err(format!(
+            "--out {} is a file, but there are {} clips (give a folder)",
+            out.display(),
+            rows.len()
+        ));
     }
     let mut seen = std::collections::HashMap::new();
     let mut paths = Vec::with_capacity(rows.len());
@@ -305,7 +345,7 @@ fn write_outputs(out: &Path, rows: &[Row]) -> Result<(), String> {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         }
-        std::fs::write(&path, &r.bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+        crate::load::write_output(&path, &r.bytes)?;
     }
     Ok(())
 }

@@ -30,21 +30,81 @@ pub struct Asset {
     pub warnings: Vec<String>,
 }
 
-/// Loads a file, choosing the importer by extension. Errors are one line.
-pub fn load(path: &Path) -> Result<Asset, String> {
-    let ext = path
-        .extension()
+/// Model files [`load`] reads.
+pub const MODEL_TYPES: &str = ".gltf, .glb, .bvh, .mcc";
+
+/// Further inputs of `info` and `sample`: (extension, as the error lists it).
+pub const SHEETS_AND_CACHES: &[(&str, &str)] = &[
+    ("json", ".json Aseprite sheets"),
+    ("mdd", ".mdd"),
+    ("pc2", ".pc2"),
+];
+
+/// Further input of `render`.
+pub const SHEETS: &[(&str, &str)] = &[("json", ".json Aseprite sheets")];
+
+/// Fails with one line when `path` is missing, a directory, or of a type that neither
+/// [`MODEL_TYPES`] nor `also` (further types the command reads) names.
+pub fn check_input(path: &Path, also: &[(&str, &str)]) -> Result<(), String> {
+    let shown = path.display();
+    match std::fs::metadata(path) {
+        Err(e) => return Err(format!("{shown}: {}", io_reason(&e))),
+        Ok(m) if m.is_dir() => {
+            return Err(format!("{shown} is a directory, not a file"));
+        }
+        Ok(_) => {}
+    }
+    let ext = extension(path);
+    if matches!(ext.as_str(), "gltf" | "glb" | "bvh" | "mcc") || also.iter().any(|a| a.0 == ext) {
+        return Ok(());
+    }
+    let mut supported = MODEL_TYPES.to_string();
+    for (_, label) in also {
+        supported.push_str(", ");
+        supported.push_str(label);
+    }
+    let what = if ext.is_empty() {
+        "has no file extension".to_string()
+    } else {
+        format!("is of unsupported type '.{ext}'")
+    };
+    Err(format!("{shown} {what} (this command reads {supported})"))
+}
+
+/// An I/O error without the "(os error N)" tail.
+pub fn io_reason(e: &std::io::Error) -> String {
+    let s = e.to_string();
+    match s.find(" (os error") {
+        Some(i) => s[..i].to_string(),
+        None => s,
+    }
+}
+
+fn extension(path: &Path) -> String {
+    path.extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase)
-        .unwrap_or_default();
-    let shown = path.display();
-    match ext.as_str() {
-        "gltf" | "glb" => load_gltf(path).map_err(|e| format!("{shown}: {e}")),
-        "bvh" => load_bvh(path).map_err(|e| format!("{shown}: {e}")),
-        "mcc" => load_mcc(path),
-        other => Err(format!(
-            "{shown}: unsupported file type '{other}' (supported: .gltf, .glb, .bvh, .mcc)"
-        )),
+        .unwrap_or_default()
+}
+
+/// Prefixes `message` with the path unless it already names it.
+fn with_path(path: &Path, message: String) -> String {
+    let shown = path.display().to_string();
+    if message.contains(&shown) {
+        message
+    } else {
+        format!("{shown}: {message}")
+    }
+}
+
+/// Loads a file, choosing the importer by extension. Errors are one line, naming the path
+/// once.
+pub fn load(path: &Path) -> Result<Asset, String> {
+    check_input(path, &[])?;
+    match extension(path).as_str() {
+        "gltf" | "glb" => load_gltf(path).map_err(|e| with_path(path, e.to_string())),
+        "bvh" => load_bvh(path).map_err(|e| with_path(path, e.to_string())),
+        _ => load_mcc(path),
     }
 }
 
@@ -85,7 +145,7 @@ fn load_bvh(path: &Path) -> Result<Asset, marionette_bvh::BvhError> {
 /// Reads and validates a `.mcc` compressed-clip container. Errors are one line.
 pub fn read_mcc(path: &Path) -> Result<marionette_core::compress::CompressedAsset, String> {
     let shown = path.display();
-    let bytes = std::fs::read(path).map_err(|e| format!("{shown}: {e}"))?;
+    let bytes = std::fs::read(path).map_err(|e| format!("{shown}: {}", io_reason(&e)))?;
     marionette_core::compress::CompressedAsset::from_bytes(&bytes)
         .map_err(|e| format!("{shown}: {e}"))
 }
@@ -94,9 +154,7 @@ pub fn read_mcc(path: &Path) -> Result<marionette_core::compress::CompressedAsse
 /// sampler to one LINEAR key per grid sample (see docs/COMPRESSION.md); no meshes.
 fn load_mcc(path: &Path) -> Result<Asset, String> {
     let mcc = read_mcc(path)?;
-    let model = mcc
-        .to_model()
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let model = mcc.to_model().map_err(|e| with_path(path, e.to_string()))?;
     let nodes = model
         .skeleton
         .names()
@@ -149,4 +207,40 @@ fn load_gltf(path: &Path) -> Result<Asset, marionette_gltf::GltfError> {
         warnings: g.warnings.clone(),
         model: g.model,
     })
+}
+
+/// Fails before any work when `out` cannot be an output file: it is a directory, or its
+/// folder does not exist. `flag` names the option in the message (`--out`).
+pub fn check_out_file(flag: &str, out: &Path) -> Result<(), String> {
+    let shown = out.display();
+    if out.is_dir() {
+        return Err(format!("{flag} {shown} is a directory; give a file name"));
+    }
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !parent.is_dir() {
+        return Err(format!(
+            "{flag} {shown}: the folder {} does not exist",
+            parent.display()
+        ));
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to `path` atomically (a temporary file beside it, flushed, then renamed;
+/// on failure nothing is left at `path`). Errors say that writing failed.
+pub fn write_output(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    use std::io::Write;
+    let fail = |e: std::io::Error| format!("cannot write {}: {}", path.display(), io_reason(&e));
+    marionette_render::write_atomically(
+        path,
+        |temp| {
+            let mut f = std::fs::File::create(temp).map_err(fail)?;
+            f.write_all(bytes).map_err(fail)?;
+            f.sync_all().map_err(fail)
+        },
+        fail,
+    )
 }

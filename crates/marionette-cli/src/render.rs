@@ -15,8 +15,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use marionette_core::PoseBuffers;
 use marionette_render::{
-    contact_sheet, pose_bounds, render_poses, write_gif_looping, write_png, Aabb, FrameOptions,
-    Gpu, RenderError,
+    contact_sheet, gif_delays, pose_bounds, render_poses_each, write_png, Aabb, FrameOptions,
+    GifWriter, Gpu, RenderError,
 };
 use std::fs::OpenOptions;
 use std::io::IsTerminal;
@@ -32,23 +32,27 @@ const BOUND_SAMPLES: usize = 64;
 #[command(mut_arg("loop_mode", |a| a.default_value(LOOP_DEFAULT)))]
 pub struct RenderArgs {
     pub file: PathBuf,
-    /// Clip name or index (NAME:WEIGHT with --blend); without it, and without --timeline,
-    /// the rest pose is drawn.
+    /// Clip name or index (NAME:WEIGHT with --blend); default: the first clip (the file's
+    /// rest pose where it has none).
     #[arg(long)]
     pub clip: Option<String>,
+    /// Draw the rest pose instead of a clip.
+    #[arg(long, conflicts_with_all = ["clip", "timeline"])]
+    pub rest: bool,
     /// OUT.gif (looping animation), OUT.png (first frame, or a sheet with --sheet) or
     /// DIR/ (one PNG per frame).
     #[arg(long)]
     pub out: PathBuf,
-    /// Frames per second.
-    #[arg(long, default_value_t = 30.0)]
+    /// Frames per second of the animation (GIF delays are whole hundredths of a second,
+    /// distributed so the GIF lasts the clip's length).
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub fps: f32,
     /// Frame size in pixels, WIDTHxHEIGHT.
-    #[arg(long, default_value = "640x480", value_parser = parse_pair)]
+    #[arg(long, default_value = "640x480", value_parser = parse_pair, allow_hyphen_values = true)]
     pub size: (u32, u32),
     /// Length in seconds of global time (default: one cycle of the clip, its duration over
     /// |rate|, twice that for pingpong; or the end of the timeline).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub seconds: Option<f32>,
     /// Draw bones and joints on top.
     #[arg(long)]
@@ -57,7 +61,7 @@ pub struct RenderArgs {
     #[arg(long)]
     pub no_grid: bool,
     /// Contact sheet COLSxROWS of frames spread over the clip (needs OUT.png).
-    #[arg(long, value_parser = parse_pair)]
+    #[arg(long, value_parser = parse_pair, allow_hyphen_values = true)]
     pub sheet: Option<(u32, u32)>,
     /// Camera yaw about +Y, degrees.
     #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
@@ -65,8 +69,9 @@ pub struct RenderArgs {
     /// Camera pitch above the horizon, degrees.
     #[arg(long, default_value_t = 15.0, allow_negative_numbers = true)]
     pub pitch: f32,
-    /// Camera distance in metres (default: framed on the animated bounds).
-    #[arg(long)]
+    /// Camera distance from the framed centre, in the asset's units (metres for glTF,
+    /// the file's unit for BVH; default: framed on the animated bounds).
+    #[arg(long, allow_negative_numbers = true)]
     pub distance: Option<f32>,
     #[command(flatten)]
     pub playback: PlaybackArgs,
@@ -99,13 +104,35 @@ impl Poses {
             let timeline = Timeline::parse(&shown, &text, asset)?;
             return Ok(Poses::Timeline(timeline, asset.model.pose_buffers()));
         }
+        if args.rest {
+            if !given.is_empty() {
+                return Err(format!(
+                    "--rest cannot be combined with {} (the rest pose does not play)",
+                    given.join(", ")
+                ));
+            }
+            return Ok(Poses::Rest);
+        }
         match &args.clip {
             Some(spec) => Ok(Poses::Plan(Plan::new(asset, spec, &args.playback)?)),
-            None if given.is_empty() => Ok(Poses::Rest),
-            None => Err(format!(
-                "{} given without --clip (or --timeline)",
-                given.join(", ")
-            )),
+            None if asset.model.clips.is_empty() => {
+                if given.is_empty() {
+                    eprintln!("{}: no clips; drawing the rest pose", args.file.display());
+                    Ok(Poses::Rest)
+                } else {
+                    Err(format!(
+                        "{} given, but {} has no clips",
+                        given.join(", "),
+                        args.file.display()
+                    ))
+                }
+            }
+            None => {
+                let spec = default_clip_spec(asset);
+                let plan = Plan::new(asset, &spec, &args.playback)?;
+                eprintln!("{}; --rest for the rest pose", playing_first_clip(asset));
+                Ok(Poses::Plan(plan))
+            }
         }
     }
 
@@ -132,6 +159,27 @@ impl Poses {
             Poses::Timeline(timeline, scratch) => timeline.evaluate(asset, t, out, scratch),
         }
     }
+}
+
+/// How `--clip` names the first clip: by index, unless a clip is literally named "0".
+pub fn default_clip_spec(asset: &Asset) -> String {
+    match asset.model.find_clip("0") {
+        Some(0) | None => "0".into(),
+        Some(_) => asset.model.clips[0].name.clone(),
+    }
+}
+
+/// What the commands print when they default to the first clip:
+/// `playing clip 0 'Survey' (3.417 s)`.
+pub fn playing_first_clip(asset: &Asset) -> String {
+    let clip = &asset.model.clips[0];
+    let name = asset
+        .clip_names
+        .first()
+        .cloned()
+        .flatten()
+        .unwrap_or_else(|| clip.name.clone());
+    format!("playing clip 0 '{name}' ({:.3} s)", clip.duration)
 }
 
 /// Fails at once (before any frame is rendered) when `out` cannot be written; a folder
@@ -199,6 +247,13 @@ pub fn run(args: &RenderArgs) -> Result<(), String> {
         if !(s.is_finite() && s >= 0.0) {
             return Err(format!(
                 "--seconds {s} must be a finite, non-negative number"
+            ));
+        }
+    }
+    if let Some(d) = args.distance {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(format!(
+                "--distance {d} must be a positive number (in the asset's units)"
             ));
         }
     }
@@ -298,47 +353,75 @@ pub fn run(args: &RenderArgs) -> Result<(), String> {
         skeleton: args.skeleton || model.instances.is_empty(),
         grid: !args.no_grid,
     };
-    let (frames, warnings) = render_poses(
+    let err = |e: RenderError| e.to_string();
+    let pose_at = |poses: &mut Poses, i: usize, pose: &mut PoseBuffers| {
+        poses
+            .evaluate(&asset, times[i], pose)
+            .map_err(|reason| RenderError::Input {
+                what: format!("pose at {} s", times[i]),
+                reason,
+            })
+    };
+    let count = times.len();
+    // Frames go to their output as they are rendered: a GIF or PNG folder never holds more
+    // than one frame in memory (a contact sheet keeps its cells, a still its one frame).
+    let mut kept = Vec::new();
+    let mut gif = match target {
+        Target::Gif => {
+            Some(GifWriter::create(out, args.size.0, args.size.1, looping).map_err(err)?)
+        }
+        _ => None,
+    };
+    // Frame i is shown from times[i] to times[i + 1], the last one until `seconds`.
+    let delays = gif_delays((0..count).map(|i| {
+        let end = times
+            .get(i + 1)
+            .copied()
+            .unwrap_or(seconds.max(times[i] + 1.0 / fps));
+        end - times[i]
+    }));
+    let warnings = render_poses_each(
         &gpu,
         model,
         materials.as_ref(),
-        times.len(),
+        count,
         &bounds,
         &options,
-        |i, pose| {
-            poses
-                .evaluate(&asset, times[i], pose)
-                .map_err(|reason| RenderError::Input {
-                    what: format!("pose at {} s", times[i]),
-                    reason,
-                })
+        |i, pose| pose_at(&mut poses, i, pose),
+        |i, frame| {
+            bar.inc(1);
+            match (&target, gif.as_mut()) {
+                (_, Some(g)) => g.push(frame, delays[i]),
+                (Target::Folder, _) => write_png(&out.join(format!("frame_{i:05}.png")), &frame),
+                _ => {
+                    kept.push(frame);
+                    Ok(())
+                }
+            }
         },
-        |_| bar.inc(1),
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(err)?;
     bar.finish_and_clear();
     for w in &warnings {
         eprintln!("warning: {w}");
     }
-    let err = |e: marionette_render::RenderError| e.to_string();
     match target {
-        Target::Gif => write_gif_looping(out, &frames, args.fps, looping).map_err(err)?,
-        Target::Png => write_png(out, &frames[0]).map_err(err)?,
-        Target::Sheet(c, r) => {
-            write_png(out, &contact_sheet(&frames, c, r).map_err(err)?).map_err(err)?
-        }
-        Target::Folder => {
-            std::fs::create_dir_all(out).map_err(|e| format!("{shown}: {e}"))?;
-            for (i, f) in frames.iter().enumerate() {
-                write_png(&Path::new(out).join(format!("frame_{i:05}.png")), f).map_err(err)?;
+        Target::Gif => {
+            if let Some(g) = gif {
+                g.finish().map_err(err)?;
             }
         }
+        Target::Png => write_png(out, &kept[0]).map_err(err)?,
+        Target::Sheet(c, r) => {
+            write_png(out, &contact_sheet(&kept, c, r).map_err(err)?).map_err(err)?
+        }
+        Target::Folder => {}
     }
     eprintln!(
         "wrote {} ({} frame{}, {}x{}) using {}",
         shown,
-        frames.len(),
-        if frames.len() == 1 { "" } else { "s" },
+        count,
+        if count == 1 { "" } else { "s" },
         args.size.0,
         args.size.1,
         gpu.describe()

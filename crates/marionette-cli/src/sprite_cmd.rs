@@ -45,6 +45,7 @@ pub struct SampleAll {
 
 /// `marionette sample`, for any file kind.
 pub fn run_sample(args: &SampleAll) -> Result<(), String> {
+    crate::load::check_input(&args.base.file, crate::load::SHEETS_AND_CACHES)?;
     match kind(&args.base.file) {
         Some(Kind::Sprite) => sample(args),
         Some(Kind::PointCache) => crate::pointcache_cmd::sample(args),
@@ -54,6 +55,7 @@ pub fn run_sample(args: &SampleAll) -> Result<(), String> {
 
 /// `marionette info`, for any file kind.
 pub fn run_info(path: &Path, json: bool) -> Result<(), String> {
+    crate::load::check_input(path, crate::load::SHEETS_AND_CACHES)?;
     match kind(path) {
         Some(Kind::Sprite) => info(path, json),
         Some(Kind::PointCache) => crate::pointcache_cmd::info(path, json),

@@ -35,6 +35,7 @@ pub struct RenderAll {
 
 /// `marionette render`, for any file kind: sprite sheets here, the rest on the GPU.
 pub fn run_any(args: &RenderAll) -> Result<(), String> {
+    crate::load::check_input(&args.base.file, crate::load::SHEETS)?;
     match kind(&args.base.file) {
         Some(Kind::Sprite) => run(args),
         _ if args.tag.is_some() => Err(format!(
@@ -158,6 +159,7 @@ fn run(args: &RenderAll) -> Result<(), String> {
         (base.sheet.is_some(), "--sheet"),
         (base.skeleton, "--skeleton"),
         (base.seconds.is_some(), "--seconds"),
+        (base.rest, "--rest"),
     ]
     .iter()
     .filter(|(given, _)| *given)

@@ -22,8 +22,8 @@ pub struct StatsArgs {
     /// Clip name or index (default: every clip).
     #[arg(long)]
     pub clip: Option<String>,
-    /// Point-cache rate, Hz (default: the clip's key rate, else 30).
-    #[arg(long)]
+    /// Point-cache rate, frames per second (default: the clip's key rate, else 30).
+    #[arg(long, allow_negative_numbers = true)]
     pub fps: Option<f32>,
     /// Print JSON instead of text.
     #[arg(long)]
