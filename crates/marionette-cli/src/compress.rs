@@ -197,6 +197,14 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
     if let Some(out) = &args.out {
         check_out(out)?;
     }
+    CompressionSettings {
+        shell_distance_cm: args.shell,
+        error_threshold_cm: args.error,
+        units_per_cm: args.units_per_cm.unwrap_or(UNITS_PER_CM_METRES),
+        ..CompressionSettings::default()
+    }
+    .validate()
+    .map_err(|e| e.to_string())?;
     let files = expand(&args.files)?;
     if files.is_empty() {
         return Err("no .gltf, .glb or .bvh files found".into());

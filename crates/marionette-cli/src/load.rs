@@ -48,7 +48,7 @@ pub const SHEETS: &[(&str, &str)] = &[("json", ".json Aseprite sheets")];
 pub fn check_input(path: &Path, also: &[(&str, &str)]) -> Result<(), String> {
     let shown = path.display();
     match std::fs::metadata(path) {
-        Err(e) => return Err(format!("{shown}: {}", io_reason(&e))),
+        Err(e) => return Err(format!("{shown}: cannot read ({})", io_reason(&e))),
         Ok(m) if m.is_dir() => {
             return Err(format!("{shown} is a directory, not a file"));
         }
@@ -64,11 +64,11 @@ pub fn check_input(path: &Path, also: &[(&str, &str)]) -> Result<(), String> {
         supported.push_str(label);
     }
     let what = if ext.is_empty() {
-        "has no file extension".to_string()
+        "no file extension".to_string()
     } else {
-        format!("is of unsupported type '.{ext}'")
+        format!("unsupported file type '.{ext}'")
     };
-    Err(format!("{shown} {what} (this command reads {supported})"))
+    Err(format!("{shown}: {what} (this command reads {supported})"))
 }
 
 /// An I/O error without the "(os error N)" tail.

@@ -374,11 +374,12 @@ pub fn run(args: &RenderArgs) -> Result<(), String> {
     };
     // Frame i is shown from times[i] to times[i + 1], the last one until `seconds`.
     let delays = gif_delays((0..count).map(|i| {
-        let end = times
-            .get(i + 1)
-            .copied()
-            .unwrap_or(seconds.max(times[i] + 1.0 / fps));
-        end - times[i]
+        let last_end = if seconds > times[i] {
+            seconds
+        } else {
+            times[i] + 1.0 / fps
+        };
+        times.get(i + 1).copied().unwrap_or(last_end) - times[i]
     }));
     let warnings = render_poses_each(
         &gpu,
