@@ -115,21 +115,17 @@ impl Poses {
         }
         match &args.clip {
             Some(spec) => Ok(Poses::Plan(Plan::new(asset, spec, &args.playback)?)),
+            // Playback flags name the clip they apply to.
+            None if !given.is_empty() => Err(format!(
+                "{} given without --clip (or --timeline)",
+                given.join(", ")
+            )),
             None if asset.model.clips.is_empty() => {
-                if given.is_empty() {
-                    eprintln!("{}: no clips; drawing the rest pose", args.file.display());
-                    Ok(Poses::Rest)
-                } else {
-                    Err(format!(
-                        "{} given, but {} has no clips",
-                        given.join(", "),
-                        args.file.display()
-                    ))
-                }
+                eprintln!("{}: no clips; drawing the rest pose", args.file.display());
+                Ok(Poses::Rest)
             }
             None => {
-                let spec = default_clip_spec(asset);
-                let plan = Plan::new(asset, &spec, &args.playback)?;
+                let plan = Plan::new(asset, &default_clip_spec(asset), &args.playback)?;
                 eprintln!("{}; --rest for the rest pose", playing_first_clip(asset));
                 Ok(Poses::Plan(plan))
             }
