@@ -8,11 +8,13 @@
 //! sample rate 1: play it back at `--fps F`.
 
 use crate::load::{load, Asset};
+use crate::playback_args::Script;
 use clap::Args;
+use marionette_core::animator::SequencePlayer;
 use marionette_core::glam::Vec3;
 use marionette_core::model::DeformScratch;
 use marionette_core::vertex_cache::VertexCache;
-use marionette_core::{PoseBuffers, SamplingContext};
+use marionette_core::PoseBuffers;
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -52,22 +54,22 @@ pub fn first_clip_or(asset: &Asset, clip: Option<&str>) -> Result<usize, String>
 pub struct Deformer<'a> {
     asset: &'a Asset,
     clip: usize,
-    context: SamplingContext,
+    player: SequencePlayer,
     buffers: PoseBuffers,
     scratch: DeformScratch,
     one: Vec<Vec3>,
 }
 
 impl<'a> Deformer<'a> {
-    pub fn new(asset: &'a Asset, clip: usize) -> Self {
-        Deformer {
+    pub fn new(asset: &'a Asset, clip: usize) -> Result<Self, String> {
+        Ok(Deformer {
             asset,
             clip,
-            context: SamplingContext::new(&asset.model.clips[clip]),
+            player: Script::clip(asset, clip)?.player()?,
             buffers: asset.model.pose_buffers(),
             scratch: DeformScratch::default(),
             one: Vec::new(),
-        }
+        })
     }
 
     /// Total vertices over all instances and primitives.
@@ -90,8 +92,7 @@ impl<'a> Deformer<'a> {
     pub fn positions_at(&mut self, t: f32, out: &mut Vec<Vec3>) -> Result<(), String> {
         let m = &self.asset.model;
         let t = t.clamp(0.0, m.clips[self.clip].duration);
-        m.evaluate_clip(self.clip, &mut self.context, t, &mut self.buffers)
-            .map_err(|e| e.to_string())?;
+        Script::pose_at(&mut self.player, f64::from(t), &mut self.buffers)?;
         out.clear();
         for (i, inst) in m.instances.iter().enumerate() {
             for p in 0..m.meshes[inst.mesh].primitives.len() {
@@ -120,7 +121,7 @@ pub fn bake(asset: &Asset, clip: usize, fps: f32) -> Result<Baked, String> {
     if !(fps.is_finite() && fps > 0.0) {
         return Err(format!("--fps {fps} must be a finite number > 0"));
     }
-    let mut d = Deformer::new(asset, clip);
+    let mut d = Deformer::new(asset, clip)?;
     let v = d.vertex_count();
     if v == 0 {
         return Err("the file has no mesh vertices to bake".into());

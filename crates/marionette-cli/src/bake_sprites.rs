@@ -29,7 +29,6 @@ use crate::load::load;
 use crate::sample::resolve_clip;
 use clap::Args;
 use marionette_core::sprite::{Direction, FrameTag, Rect, SpriteFrame, SpriteSheet};
-use marionette_core::SamplingContext;
 use marionette_render::impostor::{impostor_framing, render_views, ViewsOptions};
 use marionette_render::{clip_bounds, contact_sheet, write_png, Gpu, RenderError};
 use serde_json::{json, Value};
@@ -176,7 +175,7 @@ pub fn run(args: &BakeSpritesArgs) -> Result<(), String> {
         skeleton: model.instances.is_empty(),
     };
     let gpu = Gpu::new().map_err(|e| e.to_string())?;
-    let mut ctx = SamplingContext::new(clip);
+    let mut player = crate::playback_args::Script::clip(&asset, c)?.player()?;
     let (views, warnings) = render_views(
         &gpu,
         model,
@@ -186,12 +185,12 @@ pub fn run(args: &BakeSpritesArgs) -> Result<(), String> {
         &yaws,
         times.len(),
         |i, pose| {
-            model
-                .evaluate_clip(c, &mut ctx, times[i] as f32, pose)
-                .map_err(|e| RenderError::Input {
+            crate::playback_args::Script::pose_at(&mut player, times[i], pose).map_err(|e| {
+                RenderError::Input {
                     what: format!("pose at {} s", times[i]),
-                    reason: e.to_string(),
-                })
+                    reason: e,
+                }
+            })
         },
     )
     .map_err(|e| e.to_string())?;

@@ -14,7 +14,8 @@ pub struct NodeInfo {
 /// A loaded file, whatever its format.
 pub struct Asset {
     pub format: &'static str,
-    pub model: Model,
+    /// Shared with the animators that play it.
+    pub model: std::sync::Arc<Model>,
     /// Nodes to report, in the file's order (glTF: those of the default scene).
     pub nodes: Vec<NodeInfo>,
     /// File node index of each mesh instance.
@@ -138,7 +139,7 @@ fn load_bvh(path: &Path) -> Result<Asset, marionette_bvh::BvhError> {
         node_count: bvh.joints.len(),
         mesh_names: Vec::new(),
         warnings: Vec::new(),
-        model,
+        model: std::sync::Arc::new(model),
     })
 }
 
@@ -177,7 +178,7 @@ fn load_mcc(path: &Path) -> Result<Asset, String> {
         node_count: model.skeleton.joint_count(),
         mesh_names: Vec::new(),
         warnings: Vec::new(),
-        model,
+        model: std::sync::Arc::new(model),
     })
 }
 
@@ -205,7 +206,7 @@ fn load_gltf(path: &Path) -> Result<Asset, marionette_gltf::GltfError> {
         node_count: g.node_names.len(),
         mesh_names: g.mesh_names.clone(),
         warnings: g.warnings.clone(),
-        model: g.model,
+        model: std::sync::Arc::new(g.model),
     })
 }
 

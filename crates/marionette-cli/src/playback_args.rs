@@ -1,14 +1,16 @@
-//! Playback options of `marionette sample`: `--rate`, `--start`, `--loop`, `--blend`,
-//! `--sync phase`, `--additive`, `--mask`. With them `--time` is global time since the
-//! character spawned; with none of them it is clip-local time clamped to the clip, as before.
+//! Playback options of `marionette sample` / `render`: `--rate`, `--start`, `--loop`,
+//! `--blend`, `--sync phase`, `--additive`, `--mask`, parsed into a [`Plan`] and wired onto
+//! the core's animator ([`Script`]: a rig, layers and a sequence of cues). `--time` is
+//! global time; the clips start at `--start` (before it they hold their start pose), so
+//! without options it is the clip-local time clamped to the clip.
+
+use std::sync::Arc;
 
 use crate::load::Asset;
 use crate::sample::resolve_clip;
 use clap::Args;
-use marionette_core::{
-    difference_clip, AdditiveLayer, BlendJob, BlendLayer, Clip, JointAccum, JointMask, LoopMode,
-    Playback, PoseBuffers, SamplingContext, SamplingJob, Transform, DEFAULT_BLEND_THRESHOLD,
-};
+use marionette_core::animator::{Cue, LayerSpec, Sequence, SequencePlayer};
+use marionette_core::{JointMask, LoopMode, MotionId, Play, Rig, RootMotionSettings};
 
 #[derive(Args, Default)]
 pub struct PlaybackArgs {
@@ -55,23 +57,70 @@ pub fn split_weight(spec: &str, what: &str) -> Result<(String, Option<f32>), Str
 
 /// Resolved playback of one `sample` invocation.
 pub struct Plan {
-    /// (clip index, weight).
+    /// (clip index, weight); the first is `--clip`.
     layers: Vec<(usize, f32)>,
-    playback: PlaybackSpec,
-    sync: bool,
-    additive: Option<(Clip, f32)>,
-    mask: Option<JointMask>,
-}
-
-struct PlaybackSpec {
     start: f64,
     rate: f64,
     mode: LoopMode,
+    sync: bool,
+    /// Additive clip and weight.
+    additive: Option<(usize, f32)>,
+    mask: Option<JointMask>,
 }
 
-impl PlaybackSpec {
-    fn playback(&self, duration: f64) -> Result<Playback, String> {
-        Playback::new(duration, self.start, self.rate, self.mode, None).map_err(|e| e.to_string())
+/// A character's setup for the animator: the rig, its layers, the cues that start its
+/// motions.
+pub struct Script {
+    pub rig: Arc<Rig>,
+    pub layers: Vec<LayerSpec>,
+    pub cues: Vec<Cue>,
+}
+
+impl Script {
+    /// A rig of the asset's model, with root motion extracted at `root` when given.
+    pub fn rig(asset: &Asset, root: Option<RootMotionSettings>) -> Result<Rig, String> {
+        let mut rig = Rig::new(asset.model.clone()).map_err(|e| e.to_string())?;
+        if let Some(settings) = root {
+            rig.set_root_motion(settings).map_err(|e| e.to_string())?;
+        }
+        Ok(rig)
+    }
+
+    /// Clip `clip` played once from time 0 (so a time is the clip-local time, clamped).
+    pub fn clip(asset: &Asset, clip: usize) -> Result<Script, String> {
+        let rig = Self::rig(asset, None)?;
+        let motion = rig.clip(clip).map_err(|e| e.to_string())?;
+        Ok(Script {
+            rig: Arc::new(rig),
+            layers: vec![LayerSpec::base("base")],
+            cues: vec![Cue {
+                at_secs: 0.0,
+                layer: 0,
+                motion,
+                play: Play::once(),
+                transition: None,
+            }],
+        })
+    }
+
+    /// Moves `player` to `secs` and writes its pose into `out`.
+    pub fn pose_at(
+        player: &mut SequencePlayer,
+        secs: f64,
+        out: &mut marionette_core::PoseBuffers,
+    ) -> Result<(), String> {
+        player.seek(secs, |_| {}).map_err(|e| e.to_string())?;
+        player
+            .animator()
+            .write_pose_buffers(out)
+            .map_err(|e| e.to_string())
+    }
+
+    /// An animator driven through the cues, movable to any time.
+    pub fn player(self) -> Result<SequencePlayer, String> {
+        let sequence =
+            Sequence::new(&self.rig, self.layers.len(), self.cues).map_err(|e| e.to_string())?;
+        SequencePlayer::new(self.rig, self.layers, sequence).map_err(|e| e.to_string())
     }
 }
 
@@ -118,6 +167,12 @@ impl Plan {
             Some("phase") => true,
             Some(other) => return Err(format!("--sync '{other}': expected 'phase'")),
         };
+        if sync {
+            let clips = &asset.model.clips;
+            if let Some(&(c, _)) = layers.iter().find(|&&(c, _)| clips[c].duration <= 0.0) {
+                return Err(format!("--sync phase: clip {c} has zero duration"));
+            }
+        }
         let model = &asset.model;
         let mask = args
             .mask
@@ -132,19 +187,14 @@ impl Plan {
             Some(spec) => {
                 let (name, w) = split_weight(spec, "--additive")?;
                 let c = resolve_clip(asset, &name).map_err(|e| format!("--additive: {e}"))?;
-                let reference = sample(model, &model.clips[c], 0.0, None)?;
-                let diff = difference_clip(&model.clips[c], &reference)
-                    .map_err(|e| format!("--additive: {e}"))?;
-                Some((diff, w.unwrap_or(1.0)))
+                Some((c, w.unwrap_or(1.0)))
             }
         };
         Ok(Plan {
             layers,
-            playback: PlaybackSpec {
-                start: args.start,
-                rate: args.rate,
-                mode,
-            },
+            start: args.start,
+            rate: args.rate,
+            mode,
             sync,
             additive,
             mask,
@@ -158,7 +208,66 @@ impl Plan {
 
     /// Whether the clips loop (`--loop repeat` or `pingpong`).
     pub fn loops(&self) -> bool {
-        self.playback.mode != LoopMode::Once
+        self.mode != LoopMode::Once
+    }
+
+    /// How the motion plays.
+    pub fn play(&self) -> Play {
+        Play {
+            rate: self.rate,
+            loop_mode: self.mode,
+            ..Play::once()
+        }
+    }
+
+    /// Adds the plan's motion (the clip, or the blend of the clips with the mask on the
+    /// `--blend` ones) to `rig` as `name`.
+    pub fn add_motion(&self, rig: &mut Rig, name: &str) -> Result<MotionId, String> {
+        if self.layers.len() == 1 {
+            return rig.clip(self.base_clip()).map_err(|e| e.to_string());
+        }
+        let members: Vec<(usize, f32, Option<JointMask>)> = self
+            .layers
+            .iter()
+            .enumerate()
+            .map(|(i, &(c, w))| (c, w, if i == 0 { None } else { self.mask.clone() }))
+            .collect();
+        rig.add_masked_blend(name, &members, self.sync)
+            .map_err(|e| e.to_string())
+    }
+
+    /// The setup of a plain `sample`/`render`: a base layer playing the motion from
+    /// `--start`, and an additive layer (masked like the blend) for `--additive`.
+    pub fn script(
+        &self,
+        asset: &Asset,
+        root: Option<RootMotionSettings>,
+    ) -> Result<Script, String> {
+        let mut rig = Script::rig(asset, root)?;
+        let motion = self.add_motion(&mut rig, "plan")?;
+        let mut layers = vec![LayerSpec::base("base")];
+        let mut cues = vec![Cue {
+            at_secs: self.start,
+            layer: 0,
+            motion,
+            play: self.play(),
+            transition: None,
+        }];
+        if let Some((clip, weight)) = self.additive {
+            layers.push(LayerSpec::additive("additive", weight, self.mask.clone()));
+            cues.push(Cue {
+                at_secs: self.start,
+                layer: 1,
+                motion: rig.clip(clip).map_err(|e| e.to_string())?,
+                play: self.play(),
+                transition: None,
+            });
+        }
+        Ok(Script {
+            rig: Arc::new(rig),
+            layers,
+            cues,
+        })
     }
 
     /// Global seconds of one cycle: the base clip's duration (with `--sync phase`, the
@@ -176,141 +285,15 @@ impl Plan {
         } else {
             f64::from(clips[self.base_clip()].duration)
         };
-        let rate = match self.playback.rate.abs() {
+        let rate = match self.rate.abs() {
             r if r > 0.0 => r,
             _ => 1.0,
         };
-        let legs = if self.playback.mode == LoopMode::PingPong {
+        let legs = if self.mode == LoopMode::PingPong {
             2.0
         } else {
             1.0
         };
         Ok(d / rate * legs)
     }
-
-    /// Evaluates the pose at global time `time` into `buffers` (model matrices included).
-    pub fn evaluate(
-        &self,
-        asset: &Asset,
-        time: f64,
-        buffers: &mut PoseBuffers,
-    ) -> Result<(), String> {
-        if !time.is_finite() {
-            return Err(format!("--time {time} is not a finite number of seconds"));
-        }
-        let model = &asset.model;
-        let durations: Vec<f64> = self
-            .layers
-            .iter()
-            .map(|&(c, _)| f64::from(model.clips[c].duration))
-            .collect();
-        let weights: Vec<f32> = self.layers.iter().map(|l| l.1).collect();
-        let local_times: Vec<f64> = if self.sync {
-            let cycle =
-                marionette_core::cycle_secs(&weights, &durations).map_err(|e| e.to_string())?;
-            let u = self
-                .playback
-                .playback(cycle)?
-                .ratio(time)
-                .map_err(|e| e.to_string())?;
-            durations.iter().map(|d| u * d).collect()
-        } else {
-            durations
-                .iter()
-                .map(|&d| {
-                    self.playback
-                        .playback(d)?
-                        .local_secs(time)
-                        .map_err(|e| e.to_string())
-                })
-                .collect::<Result<_, _>>()?
-        };
-        model.reset_to_rest(buffers).map_err(|e| e.to_string())?;
-        // The base clip also drives the morph weights.
-        let (base, _) = self.layers[0];
-        let mut context = SamplingContext::new(&model.clips[base]);
-        SamplingJob {
-            clip: &model.clips[base],
-            context: &mut context,
-            time: local_times[0] as f32,
-            local: &mut buffers.local,
-            weights: &mut buffers.weights,
-            weight_offsets: model.weight_offsets(),
-        }
-        .run()
-        .map_err(|e| e.to_string())?;
-        let mut poses = Vec::with_capacity(self.layers.len());
-        for (i, &(c, _)) in self.layers.iter().enumerate().skip(1) {
-            poses.push(sample(model, &model.clips[c], local_times[i], None)?);
-        }
-        let base_pose = buffers.local.clone();
-        let mut layers = vec![BlendLayer {
-            local: &base_pose,
-            weight: self.layers[0].1,
-            mask: None,
-        }];
-        for (pose, &(_, w)) in poses.iter().zip(&self.layers[1..]) {
-            layers.push(BlendLayer {
-                local: pose,
-                weight: w,
-                mask: self.mask.as_ref(),
-            });
-        }
-        let delta = match &self.additive {
-            Some((clip, _)) => {
-                let d = f64::from(clip.duration);
-                let t = self
-                    .playback
-                    .playback(d)?
-                    .local_secs(time)
-                    .map_err(|e| e.to_string())?;
-                let identity = vec![Transform::IDENTITY; model.skeleton.joint_count()];
-                Some(sample(model, clip, t, Some(&identity))?)
-            }
-            None => None,
-        };
-        let additive: Vec<AdditiveLayer<'_>> = match (&self.additive, &delta) {
-            (Some((_, w)), Some(d)) => vec![AdditiveLayer {
-                delta: d,
-                weight: *w,
-                mask: self.mask.as_ref(),
-            }],
-            _ => vec![],
-        };
-        let n = model.skeleton.joint_count();
-        let mut scratch = vec![JointAccum::default(); n];
-        BlendJob {
-            layers: &layers,
-            additive: &additive,
-            rest: model.rest_local(),
-            threshold: DEFAULT_BLEND_THRESHOLD,
-            scratch: &mut scratch,
-            output: &mut buffers.local,
-        }
-        .run()
-        .map_err(|e| e.to_string())?;
-        model.finish_pose(buffers).map_err(|e| e.to_string())
-    }
-}
-
-/// Samples `clip` at local `time` over `base` (the rest pose when `None`).
-fn sample(
-    model: &marionette_core::Model,
-    clip: &Clip,
-    time: f64,
-    base: Option<&[Transform]>,
-) -> Result<Vec<Transform>, String> {
-    let mut local = base.unwrap_or(model.rest_local()).to_vec();
-    let mut weights = model.rest_weights().to_vec();
-    SamplingJob {
-        clip,
-        context: &mut SamplingContext::new(clip),
-        time: time as f32,
-        local: &mut local,
-        weights: &mut weights,
-        weight_offsets: model.weight_offsets(),
-    }
-    .run()
-    .map_err(|e| e.to_string())?;
-    Ok(local)
 }

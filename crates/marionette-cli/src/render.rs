@@ -13,6 +13,7 @@ use crate::playback_args::{Plan, PlaybackArgs};
 use crate::timeline::{playback_flags_given, Timeline};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use marionette_core::animator::SequencePlayer;
 use marionette_core::PoseBuffers;
 use marionette_render::{
     contact_sheet, gif_delays, pose_bounds, render_poses_each, write_png, Aabb, FrameOptions,
@@ -81,12 +82,11 @@ pub struct RenderArgs {
     pub timeline: Option<PathBuf>,
 }
 
-/// Where the poses come from.
+/// Where the poses come from: the core animator, driven by a plan or a timeline.
 enum Poses {
     Rest,
-    Plan(Plan),
-    /// The timeline and a second set of pose buffers for its cross-fades.
-    Timeline(Timeline, PoseBuffers),
+    Plan(Plan, Box<SequencePlayer>),
+    Timeline(Timeline, Box<SequencePlayer>),
 }
 
 impl Poses {
@@ -101,8 +101,9 @@ impl Poses {
                 ));
             }
             let text = std::fs::read_to_string(path).map_err(|e| format!("{shown}: {e}"))?;
-            let timeline = Timeline::parse(&shown, &text, asset)?;
-            return Ok(Poses::Timeline(timeline, asset.model.pose_buffers()));
+            let timeline = Timeline::parse(&shown, &text, asset, None)?;
+            let player = Box::new(timeline.player()?);
+            return Ok(Poses::Timeline(timeline, player));
         }
         if args.rest {
             if !given.is_empty() {
@@ -114,7 +115,7 @@ impl Poses {
             return Ok(Poses::Rest);
         }
         match &args.clip {
-            Some(spec) => Ok(Poses::Plan(Plan::new(asset, spec, &args.playback)?)),
+            Some(spec) => Poses::plan(Plan::new(asset, spec, &args.playback)?, asset),
             // Playback flags name the clip they apply to.
             None if !given.is_empty() => Err(format!(
                 "{} given without --clip (or --timeline)",
@@ -127,16 +128,21 @@ impl Poses {
             None => {
                 let plan = Plan::new(asset, &default_clip_spec(asset), &args.playback)?;
                 eprintln!("{}; --rest for the rest pose", playing_first_clip(asset));
-                Ok(Poses::Plan(plan))
+                Poses::plan(plan, asset)
             }
         }
+    }
+
+    fn plan(plan: Plan, asset: &Asset) -> Result<Poses, String> {
+        let player = Box::new(plan.script(asset, None)?.player()?);
+        Ok(Poses::Plan(plan, player))
     }
 
     /// Default length (global seconds) and whether the animation loops.
     fn span(&self, asset: &Asset) -> Result<(f64, bool), String> {
         match self {
             Poses::Rest => Ok((0.0, true)),
-            Poses::Plan(p) => Ok((p.cycle_secs(asset)?, p.loops())),
+            Poses::Plan(p, _) => Ok((p.cycle_secs(asset)?, p.loops())),
             Poses::Timeline(t, _) => Ok((t.end_secs(asset)?, t.loops())),
         }
     }
@@ -151,8 +157,13 @@ impl Poses {
                     .and_then(|_| model.finish_pose(out))
                     .map_err(|e| e.to_string())
             }
-            Poses::Plan(p) => p.evaluate(asset, t, out),
-            Poses::Timeline(timeline, scratch) => timeline.evaluate(asset, t, out, scratch),
+            Poses::Plan(_, player) | Poses::Timeline(_, player) => {
+                player.seek(t, |_| {}).map_err(|e| e.to_string())?;
+                player
+                    .animator()
+                    .write_pose_buffers(out)
+                    .map_err(|e| e.to_string())
+            }
         }
     }
 }

@@ -1,10 +1,11 @@
-//! `marionette sample`: the animated state at clip-local times.
+//! `marionette sample`: the animated state at given times, through the core animator.
 
 use crate::load::{load, Asset};
 use clap::Args;
-use glam::Vec3;
+use glam::{DQuat, DVec3, Vec3};
+use marionette_core::animator::{RootMotionAccum, SequencePlayer};
 use marionette_core::model::DeformScratch;
-use marionette_core::{PoseBuffers, SamplingContext};
+use marionette_core::{PoseBuffers, RootMotionSettings};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -14,7 +15,9 @@ pub struct SampleArgs {
     /// Clip name or index; without it the rest pose is sampled.
     #[arg(long)]
     pub clip: Option<String>,
-    /// Clip-local time in seconds (repeatable); clamped to the clip.
+    /// Time in seconds (repeatable): global time since the character spawned, with the
+    /// clip starting at `--start` (default 0), so without playback options it is the
+    /// clip-local time, clamped to the clip.
     #[arg(long = "time", required = true, allow_negative_numbers = true)]
     pub times: Vec<f64>,
     /// Print JSON instead of text.
@@ -26,6 +29,21 @@ pub struct SampleArgs {
     /// playback options; `--time` is then global time since spawn.
     #[arg(long, value_name = "FILE.toml")]
     pub timeline: Option<PathBuf>,
+    /// Extract root motion (horizontal translation + yaw) of this joint: each sample adds
+    /// `root_motion` (since the previous sample and since the first, in the character's
+    /// space) and the nodes show the pose with that motion removed. Times must not
+    /// decrease.
+    #[arg(long, value_name = "JOINT")]
+    pub root_motion: Option<String>,
+}
+
+/// Root motion of one sample, in the character's space.
+#[derive(Serialize)]
+pub struct RootMotionOut {
+    pub delta_translation: [f64; 3],
+    pub delta_rotation: [f64; 4],
+    pub accumulated_translation: [f64; 3],
+    pub accumulated_rotation: [f64; 4],
 }
 
 #[derive(Serialize)]
@@ -64,6 +82,8 @@ pub struct SampleOut {
     pub nodes: Vec<NodeOut>,
     pub meshes: Vec<MeshOut>,
     pub weights: Vec<WeightsOut>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub root_motion: Option<RootMotionOut>,
 }
 
 #[derive(Serialize)]
@@ -137,7 +157,75 @@ pub fn capture(asset: &Asset, time: f64, buffers: &PoseBuffers) -> Result<Sample
         nodes,
         meshes,
         weights,
+        root_motion: None,
     })
+}
+
+/// `--root-motion JOINT` as settings.
+pub fn root_motion_settings(
+    asset: &Asset,
+    args: &SampleArgs,
+) -> Result<Option<RootMotionSettings>, String> {
+    let Some(name) = &args.root_motion else {
+        return Ok(None);
+    };
+    let joint = asset
+        .model
+        .skeleton
+        .find_by_name(name)
+        .or_else(|| {
+            name.strip_prefix('#')
+                .and_then(|i| i.parse::<u32>().ok())
+                .filter(|&i| (i as usize) < asset.model.skeleton.joint_count())
+        })
+        .ok_or_else(|| format!("--root-motion: no joint '{name}' in the skeleton"))?;
+    if args.times.windows(2).any(|w| w[1] < w[0]) {
+        return Err("--root-motion: --time values must not decrease".into());
+    }
+    Ok(Some(RootMotionSettings::new(joint)))
+}
+
+/// Moves `player` to each `--time` and captures the pose (and root motion).
+pub fn sample_player(
+    asset: &Asset,
+    mut player: SequencePlayer,
+    args: &SampleArgs,
+) -> Result<Vec<SampleOut>, String> {
+    if let Some(t) = args.times.iter().find(|t| !t.is_finite()) {
+        return Err(format!("--time {t} is not a finite number of seconds"));
+    }
+    let mut buffers = asset.model.pose_buffers();
+    let mut samples = Vec::with_capacity(args.times.len());
+    let mut previous: Option<RootMotionAccum> = None;
+    for &time in &args.times {
+        player.seek(time, |_| {}).map_err(|e| e.to_string())?;
+        if previous.is_none() {
+            player.animator_mut().reset_root_motion();
+        }
+        let animator = player.animator();
+        animator
+            .write_pose_buffers(&mut buffers)
+            .map_err(|e| e.to_string())?;
+        let mut sample = capture(asset, time, &buffers)?;
+        if args.root_motion.is_some() {
+            let total = animator.root_motion_total();
+            let prev = previous.unwrap_or(total);
+            let inv = prev.rotation.conjugate();
+            let delta_rotation: DQuat = (inv * total.rotation).normalize();
+            let delta_translation: DVec3 = inv * (total.translation - prev.translation);
+            sample.root_motion = Some(RootMotionOut {
+                delta_translation: delta_translation.to_array(),
+                delta_rotation: delta_rotation.to_array(),
+                accumulated_translation: total.translation.to_array(),
+                accumulated_rotation: total.rotation.to_array(),
+            });
+            previous = Some(total);
+        } else {
+            previous = Some(RootMotionAccum::default());
+        }
+        samples.push(sample);
+    }
+    Ok(samples)
 }
 
 pub fn run(args: &SampleArgs) -> Result<(), String> {
@@ -145,10 +233,7 @@ pub fn run(args: &SampleArgs) -> Result<(), String> {
         return crate::timeline::run(args, timeline);
     }
     let asset = load(&args.file)?;
-    if let Some(t) = args.times.iter().find(|t| !t.is_finite()) {
-        return Err(format!("--time {t} is not a finite number of seconds"));
-    }
-    let model = &asset.model;
+    let root = root_motion_settings(&asset, args)?;
     let plan = match &args.clip {
         Some(spec) => Some(crate::playback_args::Plan::new(
             &asset,
@@ -158,32 +243,17 @@ pub fn run(args: &SampleArgs) -> Result<(), String> {
         None => None,
     };
     let clip = plan.as_ref().map(|p| p.base_clip());
-    let mut buffers = model.pose_buffers();
-    let mut context = clip
-        .map(|c| SamplingContext::new(&model.clips[c]))
-        .unwrap_or_default();
-    let mut samples = Vec::with_capacity(args.times.len());
-    for &time in &args.times {
-        match (&plan, clip) {
-            // `--time` is global time since spawn; without playback options this is the
-            // clip-local time clamped to the clip.
-            (Some(plan), _) => plan.evaluate(&asset, time, &mut buffers)?,
-            (None, Some(c)) => {
-                let duration = model.clips[c].duration;
-                let local = (time as f32).clamp(0.0, duration);
-                model
-                    .evaluate_clip(c, &mut context, local, &mut buffers)
-                    .map_err(|e| e.to_string())?;
-            }
-            (None, None) => {
-                model
-                    .reset_to_rest(&mut buffers)
-                    .map_err(|e| e.to_string())?;
-                model.finish_pose(&mut buffers).map_err(|e| e.to_string())?;
-            }
-        }
-        samples.push(capture(&asset, time, &buffers)?);
-    }
+    let script = match &plan {
+        Some(plan) => plan.script(&asset, root)?,
+        // The rest pose: an animator that plays nothing.
+        None => crate::playback_args::Script {
+            rig: std::sync::Arc::new(crate::playback_args::Script::rig(&asset, root)?),
+            layers: vec![marionette_core::LayerSpec::base("base")],
+            cues: Vec::new(),
+        },
+    };
+    let samples = sample_player(&asset, script.player()?, args)?;
+    let model = &asset.model;
     let out = Output {
         clip: clip.map(|c| ClipRef {
             index: c,

@@ -17,23 +17,23 @@
 //! duration = 0.5            # seconds, finite and >= 0 (0 cuts)
 //! curve = "smoothstep"      # optional: linear (default) or smoothstep
 //! sync = "phase"            # optional: run both clips as a sync group during the fade
+//! mode = "crossfade"        # optional: crossfade (default) or inertialize
 //! ```
 //!
 //! Each entry maps one-to-one onto the options of a plain `sample` invocation
-//! (`--clip CLIP[:WEIGHT] --blend ... --sync phase --start --rate --loop`) and is evaluated
-//! by the same [`Plan`]. Entry `i` is shown from its `start` until entry `i + 1` starts;
-//! before the first start the first entry holds its start pose. During a fade into entry
-//! `i` (from `start` to `start + duration`) the two entries' local poses are blended with
-//! the target weight `w` of a core [`CrossFade`] (`lerp_poses`: translation and scale lerp,
-//! rotation nlerp), morph weights lerp with the same `w`.
+//! (`--clip CLIP[:WEIGHT] --blend ... --sync phase --start --rate --loop`), parsed by the
+//! same [`Plan`] into a motion of one shared rig. The timeline is a core `Sequence` of
+//! cues — entry `i` starts at its `start`, cutting to its motion or fading into it —
+//! played by the core animator. Entry `i` is shown from its `start` until entry `i + 1`
+//! starts; before the first start the first entry holds its start pose. A fade blends the
+//! two entries by the fade's weight `w` (poses and morph weights); `mode = "inertialize"`
+//! evaluates only the target and decays the source's offset instead.
 //!
 //! A phase-synced fade (`fade.sync = "phase"`, single-clip entries with `loop = "repeat"`
-//! and `rate > 0` on both sides) runs the two clips as a core [`SyncGroup`] with weights
-//! `(1 − w, w)` and member cycles `dᵢ / rateᵢ`, starting at the source's phase when the
-//! fade begins; the group is advanced in fixed steps of [`SYNC_STEP_SECS`] (weights at each
-//! step's midpoint) and evaluated by a [`SyncedBlendJob`]. After the fade the target keeps
-//! the phase the group reached (its effective start is moved accordingly), so nothing
-//! jumps. Its own `start` is then only the time the fade begins.
+//! and `rate > 0` on both sides) starts the target at the source's phase and runs both as
+//! one sync group whose cycle slides from `d_a / rate_a` to `d_b / rate_b`; the phase is
+//! integrated over each update (Simpson's rule), so it does not depend on how time is
+//! stepped. After the fade the target keeps the phase the group reached: nothing jumps.
 //!
 //! Rules (each violation is one error line naming the file, the entry and the field): at
 //! least one entry; `start` strictly increasing; a fade must end no later than the next
@@ -41,17 +41,13 @@
 //! every number finite; weights `>= 0`; unknown keys are errors.
 
 use crate::load::{load, Asset};
-use crate::playback_args::{Plan, PlaybackArgs};
-use crate::sample::{capture, print_samples, resolve_clip, Output, SampleArgs};
-use marionette_core::{
-    lerp_poses, CrossFade, FadeCurve, JointAccum, LoopMode, Playback, PoseBuffers, SamplingContext,
-    SyncGroup, SyncedBlendJob,
-};
+use crate::playback_args::{Plan, PlaybackArgs, Script};
+use crate::sample::{print_samples, resolve_clip, Output, SampleArgs};
+use marionette_core::animator::{Cue, SequencePlayer, SyncMode, Transition, TransitionMode};
+use marionette_core::{FadeCurve, LoopMode, RootMotionSettings};
 use serde::Deserialize;
 use std::path::Path;
-
-/// Step of the sync-group integration during a phase-synced fade, seconds.
-pub const SYNC_STEP_SECS: f64 = 0.001;
+use std::sync::Arc;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -96,6 +92,7 @@ struct FadeSpec {
     duration: f64,
     curve: Option<String>,
     sync: Option<String>,
+    mode: Option<String>,
 }
 
 /// A resolved entry.
@@ -103,59 +100,16 @@ struct Entry {
     /// The global time the entry begins to show (its `start`).
     start: f64,
     plan: Plan,
-    /// Single-clip entries: (clip, rate, loop mode, effective start) for phase sync.
-    single: Option<Single>,
-    fade: Option<Fade>,
+    /// Single-clip entries: (clip, rate, loop mode), for the phase-sync rules.
+    single: Option<(usize, f64, LoopMode)>,
+    /// End of its fade, global seconds.
+    fade_end: Option<f64>,
 }
 
-#[derive(Clone, Copy)]
-struct Single {
-    clip: usize,
-    rate: f64,
-    mode: LoopMode,
-    start: f64,
-}
-
-struct Fade {
-    fade: CrossFade,
-    sync: Option<SyncedFade>,
-}
-
-/// A phase-synced fade from clip `clips[0]` into `clips[1]`.
-struct SyncedFade {
-    clips: [usize; 2],
-    /// Member cycles in global seconds, `dᵢ / rateᵢ`.
-    cycles: [f64; 2],
-    /// Phase of the source when the fade starts.
-    start_ratio: f64,
-}
-
-impl SyncedFade {
-    /// The group's phase at global `t` within the fade.
-    fn ratio_at(&self, fade: &CrossFade, t: f64) -> Result<f64, String> {
-        let t0 = fade.start_secs();
-        let span = (t.min(fade.end_secs()) - t0).max(0.0);
-        let mut group = SyncGroup::at_ratio(self.start_ratio).map_err(|e| e.to_string())?;
-        let steps = (span / SYNC_STEP_SECS).ceil() as u64;
-        if steps == 0 {
-            return Ok(group.ratio());
-        }
-        let h = span / steps as f64;
-        for s in 0..steps {
-            let w = fade
-                .target_weight(t0 + (s as f64 + 0.5) * h)
-                .map_err(|e| e.to_string())? as f32;
-            group
-                .advance(h, &[1.0 - w, w], &self.cycles)
-                .map_err(|e| e.to_string())?;
-        }
-        Ok(group.ratio())
-    }
-}
-
-/// A parsed, validated timeline.
+/// A parsed, validated timeline: its entries and the script they make.
 pub struct Timeline {
     entries: Vec<Entry>,
+    script: Script,
 }
 
 /// One line for a TOML error: `FILE:LINE:COL: entry N (field): message`.
@@ -238,7 +192,12 @@ fn phase(what: &str, sync: &Option<String>) -> Result<bool, String> {
 
 impl Timeline {
     /// Parses and validates `text` (the contents of `file`) against `asset`.
-    pub fn parse(file: &str, text: &str, asset: &Asset) -> Result<Timeline, String> {
+    pub fn parse(
+        file: &str,
+        text: &str,
+        asset: &Asset,
+        root: Option<RootMotionSettings>,
+    ) -> Result<Timeline, String> {
         let spec: TimelineFile = toml::from_str(text).map_err(|e| toml_error(file, text, &e))?;
         if spec.entries.is_empty() {
             return Err(format!(
@@ -246,6 +205,8 @@ impl Timeline {
             ));
         }
         let mut entries: Vec<Entry> = Vec::with_capacity(spec.entries.len());
+        let mut rig = Script::rig(asset, root)?;
+        let mut cues = Vec::with_capacity(spec.entries.len());
         let mut previous: Option<(f64, String)> = None;
         for (i, e) in spec.entries.iter().enumerate() {
             let label = match &e.name {
@@ -283,9 +244,8 @@ impl Timeline {
                     )));
                 }
             }
-            // Phase-synced fades re-anchor the target: compute its effective start first.
-            let mut effective_start = start;
-            let fade = match &e.fade {
+            let single = (e.blend.is_empty() && !sync).then_some((clip, rate, mode));
+            let transition = match &e.fade {
                 None => None,
                 Some(f) => {
                     if i == 0 {
@@ -303,59 +263,51 @@ impl Timeline {
                         .unwrap_or("linear")
                         .parse()
                         .map_err(|m| fail(format!("fade.curve: {m}")))?;
-                    let fade = CrossFade::new(start, duration, curve)
-                        .map_err(|m| fail(format!("fade: {m}")))?;
+                    let mode = match f.mode.as_deref() {
+                        None | Some("crossfade") => TransitionMode::CrossFade,
+                        Some("inertialize") => TransitionMode::Inertialize,
+                        Some(other) => {
+                            return Err(fail(format!(
+                                "fade.mode '{other}': expected \"crossfade\" or \"inertialize\""
+                            )))
+                        }
+                    };
                     let sync = if phase("fade.sync", &f.sync).map_err(fail)? {
-                        let source = entries[i - 1].single;
-                        let target = (e.blend.is_empty() && !sync).then_some(Single {
-                            clip,
-                            rate,
-                            mode,
-                            start,
-                        });
-                        let (Some(a), Some(b)) = (source, target) else {
+                        let (Some(a), Some(b)) = (entries[i - 1].single, single) else {
                             return Err(fail(
                                 "fade.sync: both entries must be single clips (no blend, no sync)"
                                     .into(),
                             ));
                         };
                         for (s, which) in [(a, "previous"), (b, "this")] {
-                            if s.mode != LoopMode::Repeat || s.rate <= 0.0 {
+                            if s.2 != LoopMode::Repeat || s.1 <= 0.0 {
                                 return Err(fail(format!(
                                     "fade.sync: the {which} entry must have loop = \"repeat\" and rate > 0"
                                 )));
                             }
                         }
                         let duration_of = |c: usize| f64::from(asset.model.clips[c].duration);
-                        let (da, db) = (duration_of(a.clip), duration_of(b.clip));
-                        if da <= 0.0 || db <= 0.0 {
+                        if duration_of(a.0) <= 0.0 || duration_of(b.0) <= 0.0 {
                             return Err(fail("fade.sync: a clip has zero length".into()));
                         }
-                        let source_pb = Playback::new(da, a.start, a.rate, a.mode, None)
-                            .map_err(|m| fail(format!("fade.sync: {m}")))?;
-                        let synced = SyncedFade {
-                            clips: [a.clip, b.clip],
-                            cycles: [da / a.rate, db / b.rate],
-                            start_ratio: source_pb
-                                .ratio(start)
-                                .map_err(|m| fail(format!("fade.sync: {m}")))?,
-                        };
-                        let end_ratio = synced.ratio_at(&fade, fade.end_secs()).map_err(fail)?;
-                        effective_start = fade.end_secs() - end_ratio * synced.cycles[1];
-                        Some(synced)
+                        SyncMode::Phase
                     } else {
-                        None
+                        SyncMode::None
                     };
-                    Some(Fade { fade, sync })
+                    Some(Transition {
+                        duration_secs: duration,
+                        curve,
+                        sync,
+                        mode,
+                    })
                 }
             };
             if let Some(prev) = entries.last() {
-                if let Some(f) = &prev.fade {
-                    if f.fade.end_secs() > start {
+                if let Some(end) = prev.fade_end {
+                    if end > start {
                         return Err(fail(format!(
-                            "start {start} overlaps the fade of {} which ends at {}",
+                            "start {start} overlaps the fade of {} which ends at {end}",
                             previous.as_ref().map_or("", |p| p.1.as_str()),
-                            f.fade.end_secs()
                         )));
                     }
                 }
@@ -366,7 +318,7 @@ impl Timeline {
             };
             let args = PlaybackArgs {
                 rate,
-                start: effective_start,
+                start,
                 loop_mode: mode.as_str().to_string(),
                 blend,
                 sync: sync.then(|| "phase".to_string()),
@@ -374,17 +326,21 @@ impl Timeline {
                 mask: None,
             };
             let plan = Plan::new(asset, &clip_arg, &args).map_err(fail)?;
-            let single = (e.blend.is_empty() && !sync).then_some(Single {
-                clip,
-                rate,
-                mode,
-                start: effective_start,
+            let motion = plan
+                .add_motion(&mut rig, &format!("entry {i}"))
+                .map_err(fail)?;
+            cues.push(Cue {
+                at_secs: start,
+                layer: 0,
+                motion,
+                play: plan.play(),
+                transition,
             });
             entries.push(Entry {
                 start,
                 plan,
                 single,
-                fade,
+                fade_end: transition.map(|t| start + t.duration_secs),
             });
             previous = Some((
                 start,
@@ -394,15 +350,29 @@ impl Timeline {
                 },
             ));
         }
-        Ok(Timeline { entries })
+        let script = Script {
+            rig: Arc::new(rig),
+            layers: vec![marionette_core::LayerSpec::base("base")],
+            cues,
+        };
+        Ok(Timeline { entries, script })
+    }
+
+    /// An animator playing the timeline, movable to any time.
+    pub fn player(&self) -> Result<SequencePlayer, String> {
+        Script {
+            rig: self.script.rig.clone(),
+            layers: self.script.layers.clone(),
+            cues: self.script.cues.clone(),
+        }
+        .player()
     }
 
     /// Where the timeline ends, global seconds: the last entry's start (or the end of its
     /// fade) plus one cycle of it ([`Plan::cycle_secs`]).
     pub fn end_secs(&self, asset: &Asset) -> Result<f64, String> {
         let last = &self.entries[self.entries.len() - 1];
-        let shown = last.fade.as_ref().map_or(last.start, |f| f.fade.end_secs());
-        Ok(shown + last.plan.cycle_secs(asset)?)
+        Ok(last.fade_end.unwrap_or(last.start) + last.plan.cycle_secs(asset)?)
     }
 
     /// Whether the last entry loops (`loop = "repeat"` or `"pingpong"`).
@@ -410,68 +380,9 @@ impl Timeline {
         self.entries[self.entries.len() - 1].plan.loops()
     }
 
-    /// Index of the entry shown at global `t` (the first one before every start).
-    fn entry_at(&self, t: f64) -> usize {
-        self.entries.iter().rposition(|e| e.start <= t).unwrap_or(0)
-    }
-
-    /// Evaluates the pose at global time `t` into `out` (model matrices included);
-    /// `scratch` is a second set of buffers of the same model.
-    pub fn evaluate(
-        &self,
-        asset: &Asset,
-        t: f64,
-        out: &mut PoseBuffers,
-        scratch: &mut PoseBuffers,
-    ) -> Result<(), String> {
-        if !t.is_finite() {
-            return Err(format!("--time {t} is not a finite number of seconds"));
-        }
-        let model = &asset.model;
-        let k = self.entry_at(t);
-        let entry = &self.entries[k];
-        let Some(fade) = entry.fade.as_ref().filter(|f| !f.fade.is_done(t)) else {
-            return entry.plan.evaluate(asset, t, out);
-        };
-        let w = fade.fade.target_weight(t).map_err(|e| e.to_string())? as f32;
-        match &fade.sync {
-            None => {
-                self.entries[k - 1].plan.evaluate(asset, t, scratch)?;
-                entry.plan.evaluate(asset, t, out)?;
-                let target = out.local.clone();
-                lerp_poses(&scratch.local, &target, w, &mut out.local)
-                    .map_err(|e| e.to_string())?;
-                for (o, s) in out.weights.iter_mut().zip(&scratch.weights) {
-                    *o = *s + (*o - *s) * w;
-                }
-            }
-            Some(sync) => {
-                let ratio = sync.ratio_at(&fade.fade, t)?;
-                let clips = [&model.clips[sync.clips[0]], &model.clips[sync.clips[1]]];
-                let mut contexts = [
-                    SamplingContext::new(clips[0]),
-                    SamplingContext::new(clips[1]),
-                ];
-                let mut poses = [model.rest_local().to_vec(), model.rest_local().to_vec()];
-                let mut accum = vec![JointAccum::default(); model.skeleton.joint_count()];
-                model.reset_to_rest(out).map_err(|e| e.to_string())?;
-                SyncedBlendJob {
-                    clips: &clips,
-                    weights: &[1.0 - w, w],
-                    ratio,
-                    contexts: &mut contexts,
-                    poses: &mut poses,
-                    rest: model.rest_local(),
-                    morph_weights: &mut out.weights,
-                    weight_offsets: model.weight_offsets(),
-                    scratch: &mut accum,
-                    output: &mut out.local,
-                }
-                .run()
-                .map_err(|e| e.to_string())?;
-            }
-        }
-        model.finish_pose(out).map_err(|e| e.to_string())
+    /// Number of entries.
+    pub fn len(&self) -> usize {
+        self.entries.len()
     }
 }
 
@@ -525,14 +436,9 @@ pub fn run(args: &SampleArgs, timeline: &Path) -> Result<(), String> {
     }
     let text = std::fs::read_to_string(timeline).map_err(|e| format!("{shown}: {e}"))?;
     let asset = load(&args.file)?;
-    let timeline = Timeline::parse(&shown, &text, &asset)?;
-    let mut buffers = asset.model.pose_buffers();
-    let mut scratch = asset.model.pose_buffers();
-    let mut samples = Vec::with_capacity(args.times.len());
-    for &t in &args.times {
-        timeline.evaluate(&asset, t, &mut buffers, &mut scratch)?;
-        samples.push(capture(&asset, t, &buffers)?);
-    }
+    let root = crate::sample::root_motion_settings(&asset, args)?;
+    let timeline = Timeline::parse(&shown, &text, &asset, root)?;
+    let samples = crate::sample::sample_player(&asset, timeline.player()?, args)?;
     let out = Output {
         clip: None,
         samples,
@@ -543,7 +449,7 @@ pub fn run(args: &SampleArgs, timeline: &Path) -> Result<(), String> {
             serde_json::to_string(&out).map_err(|e| e.to_string())?
         );
     } else {
-        println!("timeline {shown}: {} entries", timeline.entries.len());
+        println!("timeline {shown}: {} entries", timeline.len());
         print_samples(&out.samples);
     }
     Ok(())

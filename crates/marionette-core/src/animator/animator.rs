@@ -89,6 +89,7 @@ impl Animator {
             layers,
             scratch: Scratch {
                 pose: rest.clone(),
+                accum: vec![crate::soa::SoaAccum::ZERO; rest.len()],
                 weights: model.rest_weights().to_vec(),
             },
             probes: std::array::from_fn(|_| rest.clone()),
@@ -119,6 +120,19 @@ impl Animator {
     pub fn spawned_at(mut self, master: &MasterClock) -> Self {
         self.spawn_secs = master.now_secs() - self.time_secs;
         self
+    }
+
+    /// Places the character's spawn at global time `global_secs` (see
+    /// [`Animator::spawned_at`]).
+    pub fn spawned_at_secs(mut self, global_secs: f64) -> Self {
+        self.spawn_secs = global_secs - self.time_secs;
+        self
+    }
+
+    /// The current global time: spawn + character time.
+    #[must_use]
+    pub fn global_secs(&self) -> f64 {
+        self.spawn_secs + self.time_secs
     }
 
     /// The shared rig.
@@ -156,7 +170,7 @@ impl Animator {
     ) -> Result<(), AnimatorError> {
         let l = self.layer_index(layer)?;
         self.layers[l].inertial.active = false;
-        self.layers[l].cut_to(&self.rig, motion, play, &mut self.scratch)?;
+        self.layers[l].cut_to(&self.rig, motion, play, None, &mut self.scratch)?;
         self.refresh();
         Ok(())
     }
@@ -226,24 +240,19 @@ impl Animator {
         let h = VELOCITY_PROBE_SECS;
         let [s0, s1, s2, t0, t1, t2] = &mut self.probes;
         let layer = &mut self.layers[l];
-        let mut play = *play;
-        match transition.sync {
-            super::SyncMode::None => {}
-            super::SyncMode::Phase => {
-                if let Some(ratio) = layer.strongest_ratio() {
-                    play.start_ratio = ratio;
-                }
-            }
+        let phase = match transition.sync {
+            super::SyncMode::None => None,
+            super::SyncMode::Phase => layer.strongest_ratio(),
             super::SyncMode::Markers => {
                 return Err(AnimatorError::Invalid(
                     "marker sync is for cross-fades; inertialize with phase sync or none".into(),
                 ))
             }
-        }
+        };
         layer.evaluate_ahead(rig, now, -h, true, &mut self.scratch, s0);
         layer.evaluate_ahead(rig, now, 0.0, true, &mut self.scratch, s1);
         layer.evaluate_ahead(rig, now, h, true, &mut self.scratch, s2);
-        layer.cut_to(rig, motion, &play, &mut self.scratch)?;
+        layer.cut_to(rig, motion, play, phase, &mut self.scratch)?;
         layer.evaluate_ahead(rig, now, 0.0, false, &mut self.scratch, t0);
         layer.evaluate_ahead(rig, now, h, false, &mut self.scratch, t1);
         layer.evaluate_ahead(rig, now, 2.0 * h, false, &mut self.scratch, t2);

@@ -155,6 +155,9 @@ pub(crate) struct Slot {
     pub weight: f32,
     /// Advances with the layer's sync group.
     pub grouped: bool,
+    /// When the slot started (a layer-wide counter): slots blend oldest first, so the
+    /// result sits in the source's hemisphere.
+    pub order: u64,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -227,12 +230,15 @@ pub(crate) struct Layer {
     pub root_delta: RootMotion,
     pub root_weight: f32,
     old_progress: [f64; MAX_MEMBERS],
+    started: u64,
 }
 
 /// Scratch shared by the layers of one animator.
 #[derive(Clone)]
 pub(crate) struct Scratch {
     pub pose: Vec<SoaTransform>,
+    /// One motion's accumulation while several are blended.
+    pub accum: Vec<SoaAccum>,
     pub weights: Vec<f32>,
 }
 
@@ -286,6 +292,7 @@ impl Layer {
             root_delta: RootMotion::IDENTITY,
             root_weight: 0.0,
             old_progress: [0.0; MAX_MEMBERS],
+            started: 0,
         })
     }
 
@@ -357,20 +364,26 @@ impl Layer {
         rig: &Rig,
         motion: MotionId,
         play: &Play,
+        phase: Option<f64>,
         scratch: &mut Scratch,
     ) -> Result<(), AnimatorError> {
         let mut state = std::mem::take(&mut self.slots[0].state);
         let started = state.start(rig, motion, play);
+        if let Some(ratio) = phase {
+            state.set_ratio(ratio);
+        }
         self.slots[0].state = state;
         started?;
         for s in &mut self.slots[1..] {
             s.active = false;
         }
+        self.started += 1;
         let s = &mut self.slots[0];
         s.active = true;
         s.weight = 1.0;
         s.base_weight = 1.0;
         s.grouped = false;
+        s.order = self.started;
         self.target = Some(0);
         self.fade = None;
         prime_root(rig, &mut self.slots[0].state, scratch);
@@ -398,7 +411,7 @@ impl Layer {
             .filter(|&k| self.slots[k].active)
             .max_by(|&a, &b| self.slots[a].weight.total_cmp(&self.slots[b].weight));
         let Some(source) = source.filter(|_| secs > 0.0) else {
-            return self.cut_to(rig, motion, play, scratch);
+            return self.cut_to(rig, motion, play, None, scratch);
         };
         let free = (0..MAX_SLOTS)
             .find(|&k| !self.slots[k].active)
@@ -457,12 +470,14 @@ impl Layer {
             s.base_weight = s.weight;
         }
         prime_root(rig, &mut state, scratch);
+        self.started += 1;
         self.slots[free] = Slot {
             active: true,
             state,
             base_weight: 0.0,
             weight: 0.0,
             grouped,
+            order: self.started,
         };
         self.target = Some(free);
         self.fade = Some(Fade {
@@ -472,6 +487,20 @@ impl Layer {
             target: free,
         });
         Ok(())
+    }
+
+    /// Active slots with weight, oldest first.
+    fn blend_order(&self) -> [Option<usize>; MAX_SLOTS] {
+        let mut order = [None; MAX_SLOTS];
+        let mut n = 0;
+        for (k, s) in self.slots.iter().enumerate() {
+            if s.active && s.weight > 0.0 {
+                order[n] = Some(k);
+                n += 1;
+            }
+        }
+        order[..n].sort_by_key(|k| k.map(|k| self.slots[k].order));
+        order
     }
 
     /// Weight of slot `k` at character time `t` under the running fade.
@@ -619,9 +648,17 @@ impl Layer {
         let mut weight_sum = 0.0f32;
         let mut root = MotionSum::default();
         let offsets = rig.model.weight_offsets();
-        for slot in self.slots.iter_mut().filter(|s| s.active) {
+        let order = self.blend_order();
+        // Several motions at once (a transition): each is blended on its own first, so a
+        // blend fades in as the pose it shows (not as its unnormalized sum).
+        let nested = order.iter().flatten().count() > 1;
+        for &k in order.iter().flatten() {
+            let slot = &mut self.slots[k];
             let slot_weight = slot.weight;
             let mut motion = MotionSum::default();
+            if nested {
+                scratch.accum.fill(SoaAccum::ZERO);
+            }
             for m in slot.state.members_mut() {
                 let w = slot_weight * m.weight;
                 if w <= 0.0 {
@@ -641,13 +678,17 @@ impl Layer {
                             .inverse()
                             .then(&r.loop_motion.pow(n - m.root_pass))
                             .then(&d);
-                        motion.add(&delta, m.weight);
+                        motion.add(&delta, m.weight * m.mask_root(rig));
                     }
                     m.root = d;
                     m.root_pass = n;
                     m.root_valid = true;
                 }
-                accumulate_soa(&mut self.accum, &scratch.pose, w, None);
+                if nested {
+                    accumulate_soa(&mut scratch.accum, &scratch.pose, m.weight, m.mask(rig));
+                } else {
+                    accumulate_soa(&mut self.accum, &scratch.pose, w, m.mask(rig));
+                }
                 scratch.weights.copy_from_slice(rig.model.rest_weights());
                 let local = m.local_secs(m.progress_secs) as f32;
                 sample_weights(&clip.weights, local, offsets, &mut scratch.weights);
@@ -656,11 +697,20 @@ impl Layer {
                 }
                 weight_sum += w;
                 if additive {
-                    accumulate_soa(&mut self.ref_accum, &clip.first_pose, w, None);
+                    accumulate_soa(&mut self.ref_accum, &clip.first_pose, w, m.mask(rig));
                     for (o, &x) in self.ref_weights.iter_mut().zip(&clip.first_weights) {
                         *o += w * x;
                     }
                 }
+            }
+            if nested {
+                finish_accum_soa(
+                    &scratch.accum,
+                    &rig.rest,
+                    DEFAULT_BLEND_THRESHOLD,
+                    &mut scratch.pose,
+                );
+                accumulate_soa(&mut self.accum, &scratch.pose, slot_weight, None);
             }
             if let Some(m) = motion.finish_weighted() {
                 root.add(&m, slot_weight);
@@ -704,17 +754,37 @@ impl Layer {
     ) {
         self.accum.fill(SoaAccum::ZERO);
         let mut progress = [0.0f64; MAX_MEMBERS];
-        for slot in self.slots.iter().filter(|s| s.active && s.weight > 0.0) {
+        let order = self.blend_order();
+        let nested = order.iter().flatten().count() > 1;
+        for &k in order.iter().flatten() {
+            let slot = &self.slots[k];
             slot.state.progress_ahead(rig, ahead_secs, &mut progress);
+            if nested {
+                scratch.accum.fill(SoaAccum::ZERO);
+            }
             for (m, &p) in slot.state.members().iter().zip(&progress) {
-                let w = slot.weight * m.weight;
-                if w <= 0.0 {
+                if slot.weight * m.weight <= 0.0 {
                     continue;
                 }
                 scratch.pose.copy_from_slice(&rig.rest);
                 let mut cursor = m.cursor;
                 sample_member(rig, m, &mut cursor, p, &mut scratch.pose);
-                accumulate_soa(&mut self.accum, &scratch.pose, w, None);
+                if nested {
+                    accumulate_soa(&mut scratch.accum, &scratch.pose, m.weight, m.mask(rig));
+                } else {
+                    let w = slot.weight * m.weight;
+                    accumulate_soa(&mut self.accum, &scratch.pose, w, m.mask(rig));
+                }
+            }
+            if nested {
+                let rest = &rig.rest;
+                finish_accum_soa(
+                    &scratch.accum,
+                    rest,
+                    DEFAULT_BLEND_THRESHOLD,
+                    &mut scratch.pose,
+                );
+                accumulate_soa(&mut self.accum, &scratch.pose, slot.weight, None);
             }
         }
         finish_accum_soa(&self.accum, &rig.rest, DEFAULT_BLEND_THRESHOLD, out);

@@ -50,6 +50,7 @@ mod motion;
 mod rig;
 pub mod root_motion;
 mod sample;
+mod sequence;
 
 pub use animator::{affine_rows_bytes, AffineRows, Animator};
 pub use error::AnimatorError;
@@ -62,6 +63,7 @@ pub use rig::{MotionId, Rig, MAX_MEMBERS};
 pub use root_motion::{
     RootMotion, RootMotionAccum, RootMotionSettings, RotationMotion, TranslationMotion,
 };
+pub use sequence::{Cue, Sequence, SequenceCursor, SequencePlayer};
 
 /// Updates every animator by `dt_secs`, in parallel on rayon's current pool (with the
 /// `rayon` feature; one after another without it).

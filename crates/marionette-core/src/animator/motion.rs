@@ -19,9 +19,9 @@ pub struct Play {
     /// Seconds until the motion starts moving (it holds its start pose meanwhile); negative:
     /// it started that long ago.
     pub delay_secs: f64,
-    /// Where it starts, as a fraction of its cycle in `[0, 1]` (0: the beginning of the
-    /// first pass — the end of the clip for a reversed one). Phase-synced transitions
-    /// replace it with the source's phase.
+    /// Where it starts, as the fraction of its first pass already travelled, in `[0, 1]`
+    /// (0: the beginning of the pass — the end of the clip for a reversed one).
+    /// Phase-synced transitions start the target at the source's clip position instead.
     pub start_ratio: f64,
 }
 
@@ -83,9 +83,27 @@ pub(crate) struct Member {
     pub root: RootMotion,
     pub root_pass: i64,
     pub root_valid: bool,
+    /// Index into `Rig::masks`, or `u32::MAX`.
+    pub mask: u32,
 }
 
+/// No mask.
+pub(crate) const NO_MASK: u32 = u32::MAX;
+
 impl Member {
+    /// The member's mask, SoA.
+    pub(crate) fn mask<'r>(&self, rig: &'r Rig) -> Option<&'r [glam::Vec4]> {
+        rig.masks.get(self.mask as usize).map(Vec::as_slice)
+    }
+
+    /// The member's mask weight at the root-motion joint.
+    pub(crate) fn mask_root(&self, rig: &Rig) -> f32 {
+        rig.mask_roots
+            .get(self.mask as usize)
+            .copied()
+            .unwrap_or(1.0)
+    }
+
     pub(crate) fn local_secs(&self, progress_secs: f64) -> f64 {
         self.playback.state_at_progress(progress_secs).local_secs
     }
@@ -128,6 +146,7 @@ impl Default for MotionState {
             root: RootMotion::IDENTITY,
             root_pass: 0,
             root_valid: false,
+            mask: NO_MASK,
         };
         MotionState {
             motion: MotionId(0),
@@ -154,36 +173,42 @@ impl MotionState {
             .get(motion.0 as usize)
             .ok_or_else(|| AnimatorError::UnknownMotion(format!("#{}", motion.0)))?;
         let sign = if play.rate < 0.0 { -1.0 } else { 1.0 };
-        let mut add = |i: usize, clip: u32, weight: f32| -> Result<(), AnimatorError> {
-            let d = f64::from(rig.clips[clip as usize].duration);
-            let playback = Playback::new(d, 0.0, sign, play.loop_mode, play.loop_count)?;
-            self.members[i] = Member {
-                clip,
-                weight,
-                cursor: SoaCursor::default(),
-                progress_secs: 0.0,
-                playback,
-                root: RootMotion::IDENTITY,
-                root_pass: 0,
-                root_valid: false,
+        let mut add =
+            |i: usize, clip: u32, weight: f32, mask: Option<u32>| -> Result<(), AnimatorError> {
+                let d = f64::from(rig.clips[clip as usize].duration);
+                let playback = Playback::new(d, 0.0, sign, play.loop_mode, play.loop_count)?;
+                self.members[i] = Member {
+                    clip,
+                    weight,
+                    cursor: SoaCursor::default(),
+                    progress_secs: 0.0,
+                    playback,
+                    root: RootMotion::IDENTITY,
+                    root_pass: 0,
+                    root_valid: false,
+                    mask: mask.unwrap_or(NO_MASK),
+                };
+                Ok(())
             };
-            Ok(())
-        };
         let (count, synced) = match &def.kind {
             MotionKind::Clip(c) => {
-                add(0, *c, 1.0)?;
+                add(0, *c, 1.0, None)?;
                 (1, true)
             }
-            MotionKind::Blend { clips, synced } => {
+            MotionKind::Blend {
+                clips,
+                masks,
+                synced,
+            } => {
                 let total: f32 = clips.iter().map(|c| c.1).sum();
-                for (i, &(c, w)) in clips.iter().enumerate() {
-                    add(i, c, w / total)?;
+                for (i, (&(c, w), &mask)) in clips.iter().zip(masks).enumerate() {
+                    add(i, c, w / total, mask)?;
                 }
                 (clips.len(), *synced)
             }
             MotionKind::Space1D(space) => {
                 for (i, &(_, c)) in space.points().iter().enumerate() {
-                    add(i, c as u32, if i == 0 { 1.0 } else { 0.0 })?;
+                    add(i, c as u32, if i == 0 { 1.0 } else { 0.0 }, None)?;
                 }
                 (space.points().len(), true)
             }
@@ -193,7 +218,9 @@ impl MotionState {
         self.synced = synced;
         self.rate = play.rate;
         self.delay_secs = play.delay_secs.max(0.0);
-        self.set_ratio(play.start_ratio);
+        for m in self.members_mut() {
+            m.progress_secs = play.start_ratio * m.playback.duration_secs();
+        }
         if play.delay_secs < 0.0 {
             self.advance_secs(rig, -play.delay_secs * play.rate.abs());
         }
@@ -240,7 +267,7 @@ impl MotionState {
         m.playback.state_at_progress(m.progress_secs).ratio
     }
 
-    /// Puts every member at phase `ratio` of its first pass.
+    /// Puts every member at clip position `ratio` (`local / duration`) on its first pass.
     pub(crate) fn set_ratio(&mut self, ratio: f64) {
         for m in self.members_mut() {
             let d = m.playback.duration_secs();

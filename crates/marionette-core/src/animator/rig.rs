@@ -4,10 +4,13 @@
 
 use std::sync::Arc;
 
+use glam::Vec4;
+
+use crate::blend::JointMask;
 use crate::clip::Clip;
 use crate::events::{ClipEvent, EventTrack};
 use crate::model::Model;
-use crate::soa::{inverse_binds_are_affine, to_soa, SoaClip, SoaCursor, SoaTransform};
+use crate::soa::{inverse_binds_are_affine, soa_mask, to_soa, SoaClip, SoaCursor, SoaTransform};
 use crate::sync::{BlendSpace1D, SyncMarkers};
 
 use super::error::AnimatorError;
@@ -25,9 +28,11 @@ pub struct MotionId(pub u32);
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) enum MotionKind {
     Clip(u32),
-    /// Clips and their default weights (changed per animator with `set_blend_weights`).
+    /// Clips, their default weights (changed per animator with `set_blend_weights`) and
+    /// masks (indices into `Rig::masks`).
     Blend {
         clips: Vec<(u32, f32)>,
+        masks: Vec<Option<u32>>,
         synced: bool,
     },
     /// Clips on a parameter axis; always phase-synced.
@@ -73,6 +78,11 @@ pub struct Rig {
     pub(crate) root_motion: Option<Extractor>,
     /// Per skin: whether every inverse bind matrix is affine (3×4 palette products).
     pub(crate) affine_skins: Vec<bool>,
+    /// Per-joint masks of blend members, SoA.
+    pub(crate) masks: Vec<Vec<Vec4>>,
+    /// Each mask's weight at the root-motion joint (1 until root motion is set).
+    pub(crate) mask_roots: Vec<f32>,
+    mask_weights: Vec<JointMask>,
 }
 
 impl Rig {
@@ -133,6 +143,9 @@ impl Rig {
             rest,
             root_motion: None,
             affine_skins,
+            masks: Vec::new(),
+            mask_roots: Vec::new(),
+            mask_weights: Vec::new(),
         })
     }
 
@@ -230,9 +243,51 @@ impl Rig {
         }
         let kind = MotionKind::Blend {
             clips: clips.iter().map(|&(c, w)| (c as u32, w)).collect(),
+            masks: vec![None; clips.len()],
             synced,
         };
         Ok(self.push_motion(name, kind))
+    }
+
+    /// Adds an N-way blend whose clips may each be restricted by a per-joint mask: joint
+    /// `j` blends the clips with weights `wᵢ · maskᵢ[j]` (the scalar `BlendJob`'s rule;
+    /// e.g. the lower body from one clip, a wave on the arm from another).
+    pub fn add_masked_blend(
+        &mut self,
+        name: &str,
+        clips: &[(usize, f32, Option<JointMask>)],
+        synced: bool,
+    ) -> Result<MotionId, AnimatorError> {
+        let plain: Vec<(usize, f32)> = clips.iter().map(|c| (c.0, c.1)).collect();
+        let id = self.add_blend(name, &plain, synced)?;
+        let joints = self.model.skeleton.joint_count();
+        let mut indices = Vec::with_capacity(clips.len());
+        for (_, _, mask) in clips {
+            indices.push(match mask {
+                None => None,
+                Some(m) if m.weights().len() != joints => {
+                    self.motions.pop();
+                    return Err(AnimatorError::Blend(format!(
+                        "'{name}': a mask has {} weights for {joints} joints",
+                        m.weights().len()
+                    )));
+                }
+                Some(m) => {
+                    self.masks.push(soa_mask(m.weights()));
+                    let root = self
+                        .root_motion
+                        .as_ref()
+                        .map_or(1.0, |e| m.weights()[e.settings.joint as usize]);
+                    self.mask_roots.push(root);
+                    self.mask_weights.push(m.clone());
+                    Some(self.masks.len() as u32 - 1)
+                }
+            });
+        }
+        if let MotionKind::Blend { masks, .. } = &mut self.motions[id.0 as usize].kind {
+            *masks = indices;
+        }
+        Ok(id)
     }
 
     /// Adds a 1D blend space: `(parameter, clip)` points; its clips are phase-synced.
@@ -269,6 +324,11 @@ impl Rig {
                 loop_motion: e1.then(&e0_inverse),
             });
         }
+        self.mask_roots = self
+            .mask_weights
+            .iter()
+            .map(|m| m.weights()[settings.joint as usize])
+            .collect();
         self.root_motion = Some(extractor);
         Ok(())
     }
