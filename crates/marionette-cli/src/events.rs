@@ -1,9 +1,12 @@
-//! `marionette events`: the events a clip fires over a span of global time.
+//! `marionette events`: the events a clip fires over a span of global time, as the core
+//! animator reports them.
 
 use crate::load::load;
+use crate::playback_args::Script;
 use crate::sample::resolve_clip;
 use clap::Args;
-use marionette_core::{ClipEvent, EventTrack, LoopMode, Playback};
+use marionette_core::animator::{Cue, LayerSpec};
+use marionette_core::{ClipEvent, LoopMode, Play};
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -19,7 +22,8 @@ pub struct EventsArgs {
     /// Start of the span, global seconds (exclusive).
     #[arg(long, allow_negative_numbers = true)]
     pub from: f64,
-    /// End of the span, global seconds (inclusive).
+    /// End of the span, global seconds (inclusive; not before `--from`: time runs
+    /// forward, reverse play is `--rate -1`).
     #[arg(long, allow_negative_numbers = true)]
     pub to: f64,
     /// Playback rate (negative = reverse).
@@ -68,7 +72,6 @@ pub fn run(args: &EventsArgs) -> Result<(), String> {
     let asset = load(&args.file)?;
     let c = resolve_clip(&asset, &args.clip)?;
     let clip = &asset.model.clips[c];
-    let duration = f64::from(clip.duration);
     let mut events = Vec::with_capacity(args.events.len());
     for spec in &args.events {
         let (name, t) = spec
@@ -82,20 +85,57 @@ pub fn run(args: &EventsArgs) -> Result<(), String> {
             time_secs,
         });
     }
-    let track = EventTrack::new(duration, events).map_err(|e| format!("--event: {e}"))?;
-    let playback =
-        Playback::new(duration, args.start, args.rate, mode, None).map_err(|e| e.to_string())?;
+    if args.to < args.from {
+        return Err(format!(
+            "--to {} is before --from {} (time runs forward; play in reverse with --rate -1)",
+            args.to, args.from
+        ));
+    }
+    let mut rig = Script::rig(&asset, None)?;
+    rig.set_events(c, events)
+        .map_err(|e| format!("--event: {e}"))?;
+    let motion = rig.clip(c).map_err(|e| e.to_string())?;
+    let rig = std::sync::Arc::new(rig);
+    let play = Play {
+        rate: args.rate,
+        loop_mode: mode,
+        ..Play::once()
+    };
+    let script = Script {
+        rig: rig.clone(),
+        layers: vec![LayerSpec::base("base")],
+        cues: vec![Cue {
+            at_secs: args.start,
+            layer: 0,
+            motion,
+            play,
+            transition: None,
+        }],
+    };
+    let mut player = script.player()?;
+    player.seek(args.from, |_| {}).map_err(|e| e.to_string())?;
     let mut fired = Vec::new();
-    track
-        .crossed(&playback, args.from, args.to, |f| {
-            fired.push(Fired {
-                name: track.events()[f.event].name.clone(),
-                local_time: f.local_secs,
-                global_time: f.global_secs,
-                pass: f.pass,
-            })
+    let mut dropped = 0;
+    player
+        .seek(args.to, |a| {
+            let spawn = a.global_secs() - a.time_secs();
+            dropped += a.events_dropped();
+            for e in a.events() {
+                fired.push(Fired {
+                    name: a.event_name(e).to_string(),
+                    local_time: e.local_secs,
+                    global_time: Some(spawn + e.time_secs),
+                    pass: e.pass,
+                });
+            }
         })
         .map_err(|e| e.to_string())?;
+    if dropped > 0 {
+        return Err(format!(
+            "{dropped} events beyond {} in one step were not reported; shorten the span",
+            marionette_core::animator::MAX_EVENTS_PER_UPDATE
+        ));
+    }
     let out = Output {
         clip: clip.name.clone(),
         duration: clip.duration,

@@ -603,12 +603,17 @@ impl Layer {
                 state.advance_secs(rig, (dt - wait) * state.rate.abs());
             }
             let slot_weight = slot.weight.max(weight_end);
-            for (i, m) in state.members().iter().enumerate() {
+            for (i, m) in state.members_mut().iter_mut().enumerate() {
+                let (mut p0, p1) = (self.old_progress[i], m.progress_secs);
+                if m.fresh && p1 > p0 {
+                    // The start itself belongs to the first step.
+                    m.fresh = false;
+                    p0 -= 1e-9;
+                }
                 let track = &rig.clips[m.clip as usize].events;
                 if track.events().is_empty() {
                     continue;
                 }
-                let (p0, p1) = (self.old_progress[i], m.progress_secs);
                 let weight = self.weight_now * slot_weight * m.weight;
                 events.collect(track, &m.playback, p0, p1, t0, t1, index, m.clip, weight);
             }

@@ -83,6 +83,9 @@ pub(crate) struct Member {
     pub root: RootMotion,
     pub root_pass: i64,
     pub root_valid: bool,
+    /// Not moved yet since it started at progress 0: its first step also reports events
+    /// at progress 0 (the clip's start itself).
+    pub fresh: bool,
     /// Index into `Rig::masks`, or `u32::MAX`.
     pub mask: u32,
 }
@@ -146,6 +149,7 @@ impl Default for MotionState {
             root: RootMotion::IDENTITY,
             root_pass: 0,
             root_valid: false,
+            fresh: false,
             mask: NO_MASK,
         };
         MotionState {
@@ -186,6 +190,7 @@ impl MotionState {
                     root: RootMotion::IDENTITY,
                     root_pass: 0,
                     root_valid: false,
+                    fresh: false,
                     mask: mask.unwrap_or(NO_MASK),
                 };
                 Ok(())
@@ -220,6 +225,7 @@ impl MotionState {
         self.delay_secs = play.delay_secs.max(0.0);
         for m in self.members_mut() {
             m.progress_secs = play.start_ratio * m.playback.duration_secs();
+            m.fresh = m.progress_secs == 0.0;
         }
         if play.delay_secs < 0.0 {
             self.advance_secs(rig, -play.delay_secs * play.rate.abs());
