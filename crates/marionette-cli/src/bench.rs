@@ -21,19 +21,22 @@ use crate::load::load;
 use crate::sample::resolve_clip;
 use clap::Args;
 use glam::{Mat4, Vec3};
+use marionette_core::animator::{Animator, LayerSpec, MotionId, Play, Rig, SyncMode, Transition};
 use marionette_core::blend::lerp_poses;
 use marionette_core::compress::CompressionSettings;
-use marionette_core::crowd::Crowd;
+use marionette_core::crowd::{Crowd, TwoClipState};
 use marionette_core::local_to_model::local_to_model;
 use marionette_core::skin::skin_vertices;
 use marionette_core::skin_simd::SkinningStreams;
 use marionette_core::soa::{
     lerp_soa_poses, sample_soa, soa_local_to_model, AffinePalette, SoaClip, SoaCursor, SoaTransform,
 };
+use marionette_core::JointMask;
 use marionette_core::{SamplingContext, SamplingJob};
 use serde::Serialize;
 use std::hint::black_box;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 #[derive(Args)]
@@ -82,6 +85,15 @@ struct CrowdRow {
     ms_per_frame: f64,
 }
 
+/// The animator as a game drives it: two layers, a phase-synced cross-fade in flight on the
+/// base layer, an upper-body masked additive layer.
+#[derive(Serialize)]
+struct AnimatorBlock {
+    /// One animator's update (advance, sample ×3, blends, local-to-model, palette), 1 thread.
+    ns_per_character: f64,
+    crowd: Vec<CrowdRow>,
+}
+
 #[derive(Serialize)]
 struct Report {
     file: String,
@@ -98,6 +110,70 @@ struct Report {
     /// The same clip with 16-bit keys where ACL's error metric allows (compression defaults).
     quantized: QuantizedRow,
     crowd: Vec<CrowdRow>,
+    animator: AnimatorBlock,
+}
+
+/// Most characters a crowd may be timed with (memory grows with it).
+const MAX_CHARACTERS: usize = 100_000;
+
+/// Golden-ratio spread of phases and weights: characters that differ, deterministically.
+fn spread(i: usize) -> TwoClipState {
+    TwoClipState {
+        phase: (i as f32 * 0.618_034).fract(),
+        weight: (i as f32 * 0.381_966 + 0.25).fract(),
+    }
+}
+
+/// Median milliseconds per `crowd.update` at 60 Hz on `pool`.
+fn time_crowd(crowd: &mut Crowd, pool: &rayon::ThreadPool) -> f64 {
+    pool.install(|| {
+        for _ in 0..3 {
+            crowd.update(1.0 / 60.0);
+        }
+        let frames = (2_000_000 / crowd.len().max(1)).clamp(5, 200);
+        let mut times: Vec<f64> = (0..frames)
+            .map(|_| {
+                let start = Instant::now();
+                crowd.update(1.0 / 60.0);
+                start.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
+        times[times.len() / 2]
+    })
+}
+
+/// The upper body: the subtree of the first joint named like a spine (else the root's
+/// first child with children).
+fn upper_body(model: &marionette_core::Model) -> Result<JointMask, String> {
+    let names = model.skeleton.names();
+    let spine = names
+        .iter()
+        .position(|n| n.to_ascii_lowercase().contains("spine"))
+        .unwrap_or(names.len().min(2).saturating_sub(1));
+    JointMask::subtree(&model.skeleton, spine as u32, 1.0, 0.0).map_err(|e| e.to_string())
+}
+
+/// Sets up character `i` of the animator benchmark: base layer cross-fading from `a` to
+/// `b` (phase-synced, half-way through a 1,000 s fade), additive layer playing `a`.
+fn animator_character(
+    i: usize,
+    x: &mut Animator,
+    a: MotionId,
+    b: MotionId,
+) -> Result<(), marionette_core::AnimatorError> {
+    let s = spread(i);
+    let play = Play {
+        start_ratio: f64::from(s.phase),
+        ..Play::repeat(1.0)
+    };
+    x.play(0, a, &play)?;
+    x.play(1, a, &play)?;
+    let fade = Transition::cross_fade(1000.0).synced(SyncMode::Phase);
+    x.transition(0, b, &Play::repeat(1.0), &fade)?;
+    // Half-way: both clips carry weight.
+    x.update(500.0 + f64::from(s.weight));
+    Ok(())
 }
 
 /// Samples `clip` at `time` into `local` (sizes come from the model, so this cannot fail
@@ -181,6 +257,11 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     };
     if let Some(&t) = args.threads.iter().find(|&&t| t == 0) {
         return Err(format!("--threads {t}: need at least one thread"));
+    }
+    if let Some(&n) = args.characters.iter().find(|&&n| n > MAX_CHARACTERS) {
+        return Err(format!(
+            "--characters {n}: at most {MAX_CHARACTERS} (each character keeps its own state)"
+        ));
     }
     let a = &model.clips[clip_a];
     let b = &model.clips[clip_b];
@@ -348,34 +429,48 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         });
     }
     let mut crowd_rows = Vec::new();
+    let mut animator_rows = Vec::new();
+    let mut animator_ns = 0.0;
     if !model.skins.is_empty() {
+        let mut rig = Rig::new(model.clone()).map_err(|e| e.to_string())?;
+        let blend = rig
+            .add_blend("crowd blend", &[(clip_a, 0.5), (clip_b, 0.5)], true)
+            .map_err(|e| e.to_string())?;
+        let rig = Arc::new(rig);
+        let (ma, mb) = (MotionId(clip_a as u32), MotionId(clip_b as u32));
+        let layers = [
+            LayerSpec::base("base"),
+            LayerSpec::additive("upper additive", 0.5, Some(upper_body(model)?)),
+        ];
+        let mut one = Crowd::new(rig.clone(), &layers, 1, |i, x| {
+            animator_character(i, x, ma, mb)
+        })
+        .map_err(|e| e.to_string())?;
+        let single = one.animator_mut(0);
+        animator_ns = median_ns(|| single.update(black_box(1.0 / 60.0)));
         for &threads in &args.threads {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .map_err(|e| e.to_string())?;
             for &characters in &args.characters {
-                let mut crowd = Crowd::new(model, clip_a, clip_b, 0, characters, threads * 8)
-                    .map_err(|e| e.to_string())?;
-                let ms = pool.install(|| {
-                    for _ in 0..3 {
-                        crowd.update(model, 1.0 / 60.0);
-                    }
-                    let frames = (2_000_000 / characters.max(1)).clamp(5, 200);
-                    let mut times: Vec<f64> = (0..frames)
-                        .map(|_| {
-                            let start = Instant::now();
-                            crowd.update(model, 1.0 / 60.0);
-                            start.elapsed().as_secs_f64() * 1e3
-                        })
-                        .collect();
-                    times.sort_by(f64::total_cmp);
-                    times[times.len() / 2]
-                });
+                let states: Vec<TwoClipState> = (0..characters).map(spread).collect();
+                let mut crowd =
+                    Crowd::two_clip(rig.clone(), blend, &states).map_err(|e| e.to_string())?;
                 crowd_rows.push(CrowdRow {
                     characters,
                     threads,
-                    ms_per_frame: ms,
+                    ms_per_frame: time_crowd(&mut crowd, &pool),
+                });
+                drop(crowd);
+                let mut crowd = Crowd::new(rig.clone(), &layers, characters, |i, x| {
+                    animator_character(i, x, ma, mb)
+                })
+                .map_err(|e| e.to_string())?;
+                animator_rows.push(CrowdRow {
+                    characters,
+                    threads,
+                    ms_per_frame: time_crowd(&mut crowd, &pool),
                 });
             }
         }
@@ -413,6 +508,10 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             sample_forward_ns: q_forward,
         },
         crowd: crowd_rows,
+        animator: AnimatorBlock {
+            ns_per_character: animator_ns,
+            crowd: animator_rows,
+        },
     };
     if args.json {
         println!(
@@ -486,6 +585,16 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     for r in &report.crowd {
         println!(
             "  crowd of {:>6}, {} thread(s): {:8.3} ms/frame",
+            r.characters, r.threads, r.ms_per_frame
+        );
+    }
+    println!(
+        "  animator (2 layers, synced fade in flight, masked additive): {:.0} ns per update",
+        report.animator.ns_per_character
+    );
+    for r in &report.animator.crowd {
+        println!(
+            "  animator crowd of {:>6}, {} thread(s): {:8.3} ms/frame",
             r.characters, r.threads, r.ms_per_frame
         );
     }

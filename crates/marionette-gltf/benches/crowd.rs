@@ -1,14 +1,16 @@
 //! Crowd scaling: characters (1 → 100,000), joints (ozz's 67-joint human, RecursiveSkeletons'
 //! 924-node tree, a 1,024-joint synthetic chain-of-chains) and threads (1, 2). Each
-//! character samples two clips, blends them, runs local-to-model and its skinning palette
-//! (`marionette_core::crowd::Crowd`).
+//! character is an animator playing a phase-synced blend of two clips (sample ×2, blend,
+//! local-to-model, skinning palette; `marionette_core::crowd::Crowd`).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::{Mat4, Quat, Vec3};
+use marionette_core::animator::Rig;
 use marionette_core::clip::Track;
-use marionette_core::crowd::Crowd;
+use marionette_core::crowd::{Crowd, TwoClipState};
 use marionette_core::{Clip, Interpolation, JointDef, Model, Skeleton, Skin, Transform};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 fn load(name: &str) -> Model {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -89,6 +91,11 @@ fn crowd(c: &mut Criterion) {
         }
         m
     };
+    let rigs = |model: Model| {
+        let mut rig = Rig::new(Arc::new(model)).unwrap();
+        let blend = rig.add_blend("ab", &[(0, 0.5), (1, 0.5)], true).unwrap();
+        (Arc::new(rig), blend)
+    };
     let models: Vec<(&str, Model)> = vec![
         ("pab67_walk_jog", pab),
         ("recursive924", recursive),
@@ -108,12 +115,25 @@ fn crowd(c: &mut Criterion) {
                 &[100, 1_000]
             };
             for &n in counts {
-                let mut crowd = Crowd::new(model, 0, 1, 0, n, threads * 8).unwrap();
+                let (rig, blend) = rigs(model.clone());
+                let states: Vec<TwoClipState> = (0..n)
+                    .map(|i| TwoClipState {
+                        phase: (i as f32 * 0.618_034).fract(),
+                        weight: (i as f32 * 0.381_966 + 0.25).fract(),
+                    })
+                    .collect();
+                let mut crowd = Crowd::two_clip(rig, blend, &states).unwrap();
                 group.throughput(Throughput::Elements(n as u64));
                 group.bench_function(BenchmarkId::new(*label, n), |b| {
-                    b.iter(|| pool.install(|| crowd.update(model, 1.0 / 60.0)))
+                    b.iter(|| pool.install(|| crowd.update(1.0 / 60.0)))
                 });
-                std::hint::black_box(crowd.palette(0).first().copied().unwrap_or(Mat4::IDENTITY));
+                std::hint::black_box(
+                    crowd
+                        .palette(0, 0)
+                        .first()
+                        .copied()
+                        .unwrap_or(Mat4::IDENTITY),
+                );
             }
         }
         group.finish();

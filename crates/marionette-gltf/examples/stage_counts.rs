@@ -12,7 +12,7 @@
 
 use glam::{Mat4, Vec3};
 use marionette_core::blend::lerp_poses;
-use marionette_core::crowd::Crowd;
+use marionette_core::crowd::{Crowd, TwoClipState};
 use marionette_core::local_to_model::local_to_model;
 use marionette_core::skin::skin_vertices;
 use marionette_core::soa::{
@@ -66,7 +66,18 @@ fn main() {
     sample_soa(&soa, &mut cursor, clip.duration * 0.5, &mut soa_other);
     let mut soa_blended = soa_pose.clone();
     let mut soa_t = 0.0f32;
-    let mut crowd = (stage == "crowd").then(|| Crowd::new(model, 0, 0, 0, 1000, 1).unwrap());
+    let mut crowd = (stage == "crowd").then(|| {
+        let mut rig =
+            marionette_core::animator::Rig::new(std::sync::Arc::new(model.clone())).unwrap();
+        let blend = rig.add_blend("ab", &[(0, 0.5), (0, 0.5)], true).unwrap();
+        let states: Vec<TwoClipState> = (0..1000)
+            .map(|i| TwoClipState {
+                phase: (i as f32 * 0.618_034).fract(),
+                weight: (i as f32 * 0.381_966 + 0.25).fract(),
+            })
+            .collect();
+        Crowd::two_clip(std::sync::Arc::new(rig), blend, &states).unwrap()
+    });
     for _ in 0..n {
         match stage.as_str() {
             "sample" => sample(&mut buffers),
@@ -107,7 +118,7 @@ fn main() {
                 &mut mats,
             ),
             "soa_palette" => affine.run(black_box(&mats), &mut palette).unwrap(),
-            "crowd" => crowd.as_mut().unwrap().update(model, 1.0 / 60.0),
+            "crowd" => crowd.as_mut().unwrap().update(1.0 / 60.0),
             other => panic!("unknown stage {other}"),
         }
     }

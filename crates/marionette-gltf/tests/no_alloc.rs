@@ -3,7 +3,7 @@
 //! crowd update. (One test in this binary, so no other test's allocations are counted.)
 
 use marionette_core::blend::lerp_poses;
-use marionette_core::crowd::Crowd;
+use marionette_core::crowd::{Crowd, TwoClipState};
 use marionette_core::local_to_model::LocalToModelJob;
 use marionette_core::model::DeformScratch;
 use marionette_core::skin::skin_vertices;
@@ -219,10 +219,21 @@ fn hot_paths_allocate_nothing() {
     // The crowd runs on a one-thread pool: on two threads rayon's work stealing itself
     // (crossbeam's epoch bookkeeping) allocates now and then, which is rayon's, not the
     // update's; one thread runs exactly the same per-character code.
-    let mut crowd = Crowd::new(model, 1, 2, 0, 200, 8).unwrap();
+    let crowd_model = std::sync::Arc::new(model.clone());
+    let mut crowd_rig = marionette_core::animator::Rig::new(crowd_model).unwrap();
+    let blend = crowd_rig
+        .add_blend("walk+run", &[(1, 0.5), (2, 0.5)], true)
+        .unwrap();
+    let states: Vec<TwoClipState> = (0..200)
+        .map(|i| TwoClipState {
+            phase: (i as f32 * 0.618_034).fract(),
+            weight: (i as f32 * 0.381_966).fract(),
+        })
+        .collect();
+    let mut crowd = Crowd::two_clip(std::sync::Arc::new(crowd_rig), blend, &states).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build()
         .unwrap();
-    pool.install(|| count("crowd update", || crowd.update(model, 1.0 / 60.0)));
+    pool.install(|| count("crowd update", || crowd.update(1.0 / 60.0)));
 }

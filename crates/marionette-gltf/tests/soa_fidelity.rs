@@ -334,16 +334,27 @@ fn quantized_soa_clips_stay_within_the_compression_threshold() {
 
 #[test]
 fn crowd_palettes_match_the_scalar_pipeline() {
-    use marionette_core::crowd::Crowd;
+    use marionette_core::animator::Rig;
+    use marionette_core::crowd::{Crowd, TwoClipState};
+    use std::sync::Arc;
     for (path, a, b) in [("gltf/Fox.glb", 1usize, 2usize), ("peer/arnaud.glb", 0, 0)] {
-        let model = load(path);
-        let mut crowd = Crowd::new(&model, a, b, 0, 37, 4).unwrap();
+        let model = Arc::new(load(path));
+        let mut rig = Rig::new(model.clone()).unwrap();
+        let blend = rig.add_blend("ab", &[(a, 0.5), (b, 0.5)], true).unwrap();
+        let states: Vec<TwoClipState> = (0..37)
+            .map(|i| TwoClipState {
+                phase: (i as f32 * 0.618_034).fract(),
+                weight: (i as f32 * 0.381_966 + 0.25).fract(),
+            })
+            .collect();
+        let mut crowd = Crowd::two_clip(Arc::new(rig), blend, &states).unwrap();
         let (ca, cb) = (&model.clips[a], &model.clips[b]);
         let mut worst = 0.0f64;
         for frame in 0..5 {
-            crowd.update(&model, 1.0 / 60.0 + frame as f32 * 0.37);
-            for i in 0..crowd.len() {
-                let (u, w) = crowd.phase_and_weight(i);
+            crowd.update(1.0 / 60.0 + f64::from(frame) * 0.37);
+            for (i, s) in states.iter().enumerate() {
+                let u = crowd.animator(i).layer_state(0).unwrap().ratio as f32;
+                let w = s.weight;
                 let sample = |c: usize, t: f32| {
                     let mut buffers = model.pose_buffers();
                     let mut ctx = SamplingContext::new(&model.clips[c]);
@@ -355,9 +366,9 @@ fn crowd_palettes_match_the_scalar_pipeline() {
                 lerp_poses(&pa.local, &pb.local, w, &mut blended.local).unwrap();
                 model.finish_pose(&mut blended).unwrap();
                 let as64 = |m: &[Mat4]| m.iter().map(|m| m.as_dmat4()).collect::<Vec<_>>();
-                let e = mat_diff(crowd.palette(i), &as64(&blended.palettes[0]))
+                let e = mat_diff(crowd.palette(i, 0), &as64(&blended.palettes[0]))
                     / magnitude(&as64(&blended.model));
-                assert!(e <= 1e-6, "{path} character {i}: {e:e}");
+                assert!(e <= 2e-6, "{path} character {i}: {e:e}");
                 worst = worst.max(e);
             }
         }

@@ -56,6 +56,7 @@ pub struct Animator {
     time_secs: f64,
     layers: Vec<Layer>,
     scratch: Scratch,
+    /// Poses measured at an inertialized transition's start (sized on the first one).
     probes: [Vec<SoaTransform>; 6],
     local: Vec<SoaTransform>,
     model: Vec<Mat4>,
@@ -92,7 +93,7 @@ impl Animator {
                 accum: vec![crate::soa::SoaAccum::ZERO; rest.len()],
                 weights: model.rest_weights().to_vec(),
             },
-            probes: std::array::from_fn(|_| rest.clone()),
+            probes: Default::default(),
             local: rest,
             model: vec![Mat4::IDENTITY; model.skeleton.joint_count()],
             palettes: model
@@ -238,6 +239,9 @@ impl Animator {
         let rig = &self.rig;
         let now = self.time_secs;
         let h = VELOCITY_PROBE_SECS;
+        for p in &mut self.probes {
+            p.resize(rig.rest.len(), SoaTransform::IDENTITY);
+        }
         let [s0, s1, s2, t0, t1, t2] = &mut self.probes;
         let layer = &mut self.layers[l];
         let phase = match transition.sync {
@@ -357,8 +361,14 @@ impl Animator {
     /// Layers → local pose, morph weights, root motion; then model matrices and palettes.
     fn compose(&mut self) {
         let rig = &self.rig;
-        self.local.copy_from_slice(&rig.rest);
-        self.weights.copy_from_slice(rig.model.rest_weights());
+        // A full-weight unmasked bottom layer replaces the rest pose entirely.
+        let covered = self.layers.first().is_some_and(|l| {
+            l.mode == LayerMode::Override && l.weight_now == 1.0 && l.mask.is_none()
+        });
+        if !covered {
+            self.local.copy_from_slice(&rig.rest);
+            self.weights.copy_from_slice(rig.model.rest_weights());
+        }
         let mut root = RootMotion::IDENTITY;
         let mut root_weight = 0.0f32;
         for layer in &self.layers {
@@ -382,12 +392,16 @@ impl Animator {
                     }
                 }
                 LayerMode::Additive => {
-                    additive_soa(&mut self.local, &layer.pose, &layer.reference, w, mask);
-                    for ((o, &x), &r) in self
-                        .weights
-                        .iter_mut()
-                        .zip(&layer.weights)
-                        .zip(&layer.ref_weights)
+                    let (reference, ref_weights) = match layer.reference_clip {
+                        Some(c) => {
+                            let clip = &rig.clips[c as usize];
+                            (&clip.first_pose, &clip.first_weights)
+                        }
+                        None => (&layer.reference, &layer.ref_weights),
+                    };
+                    additive_soa(&mut self.local, &layer.pose, reference, w, mask);
+                    for ((o, &x), &r) in
+                        self.weights.iter_mut().zip(&layer.weights).zip(ref_weights)
                     {
                         *o += w * (x - r);
                     }

@@ -82,6 +82,7 @@ pub(crate) struct Inertialization {
     pub active: bool,
     pub start_secs: f64,
     pub blend_secs: f32,
+    joints: usize,
     offsets: Vec<JointOffset>,
 }
 
@@ -107,9 +108,11 @@ fn exp_rotation(r: Vec3) -> Quat {
 }
 
 impl Inertialization {
+    /// No offsets yet: the first inertialized transition of a layer sizes them (252 bytes
+    /// a joint, kept for later ones), so layers that never inertialize cost nothing.
     pub(crate) fn with_joints(joints: usize) -> Self {
         Inertialization {
-            offsets: vec![JointOffset::default(); joints],
+            joints,
             ..Default::default()
         }
     }
@@ -127,6 +130,7 @@ impl Inertialization {
         tgt: [&[SoaTransform]; 3],
     ) {
         let h = VELOCITY_PROBE_SECS as f32;
+        self.offsets.resize(self.joints, JointOffset::default());
         for (j, o) in self.offsets.iter_mut().enumerate() {
             let (g, i) = (j / LANES, j % LANES);
             let x = [src[0][g].lane(i), src[1][g].lane(i), src[2][g].lane(i)];

@@ -225,6 +225,8 @@ pub(crate) struct Layer {
     ref_accum: Vec<SoaAccum>,
     pub pose: Vec<SoaTransform>,
     pub reference: Vec<SoaTransform>,
+    /// The additive reference is this clip's first frame (`reference` unused).
+    pub reference_clip: Option<u32>,
     pub weights: Vec<f32>,
     pub ref_weights: Vec<f32>,
     pub root_delta: RootMotion,
@@ -287,6 +289,7 @@ impl Layer {
             ref_accum: vec![SoaAccum::ZERO; groups],
             pose: rig.rest.clone(),
             reference: rig.rest.clone(),
+            reference_clip: None,
             weights: rig.model.rest_weights().to_vec(),
             ref_weights: vec![0.0; n_weights],
             root_delta: RootMotion::IDENTITY,
@@ -644,23 +647,35 @@ impl Layer {
     /// (and morph weights, the additive reference and the root-motion delta).
     pub(crate) fn evaluate(&mut self, rig: &Rig, now: f64, scratch: &mut Scratch) {
         let additive = self.mode == LayerMode::Additive;
-        self.accum.fill(SoaAccum::ZERO);
         self.weights.fill(0.0);
-        if additive {
-            self.ref_accum.fill(SoaAccum::ZERO);
-            self.ref_weights.fill(0.0);
-        }
         let mut weight_sum = 0.0f32;
         let mut root = MotionSum::default();
         let offsets = rig.model.weight_offsets();
         let order = self.blend_order();
         // Several motions at once (a transition): each is blended on its own first, so a
         // blend fades in as the pose it shows (not as its unnormalized sum).
-        let nested = order.iter().flatten().count() > 1;
+        // Several motions at once with a multi-clip one among them: each multi-clip motion
+        // is blended on its own first (a blend fades in as the pose it shows); one-clip
+        // motions add their sample directly.
+        let several = order.iter().flatten().count() > 1;
+        let direct = !several
+            && order[0].is_some_and(|k| {
+                let s = &self.slots[k];
+                s.weight == 1.0 && s.state.is_single_clip()
+            });
+        self.reference_clip = None;
+        if !direct {
+            self.accum.fill(SoaAccum::ZERO);
+            if additive {
+                self.ref_accum.fill(SoaAccum::ZERO);
+                self.ref_weights.fill(0.0);
+            }
+        }
         for &k in order.iter().flatten() {
             let slot = &mut self.slots[k];
             let slot_weight = slot.weight;
             let mut motion = MotionSum::default();
+            let nested = several && !slot.state.is_single_clip();
             if nested {
                 scratch.accum.fill(SoaAccum::ZERO);
             }
@@ -671,9 +686,15 @@ impl Layer {
                     continue;
                 }
                 let clip = &rig.clips[m.clip as usize];
-                scratch.pose.copy_from_slice(&rig.rest);
+                // One clip at full weight (no transition, no blend): sampled straight into
+                // the layer's pose. (`sample_soa` writes every group.)
+                let target = if direct {
+                    &mut self.pose
+                } else {
+                    &mut scratch.pose
+                };
                 let mut cursor = m.cursor;
-                let d = sample_member(rig, m, &mut cursor, m.progress_secs, &mut scratch.pose);
+                let d = sample_member(rig, m, &mut cursor, m.progress_secs, target);
                 m.cursor = cursor;
                 if let (Some(d), Some(r)) = (d, clip.root) {
                     let n = m.root_pass(m.progress_secs);
@@ -689,10 +710,26 @@ impl Layer {
                     m.root_pass = n;
                     m.root_valid = true;
                 }
-                if nested {
+                if direct {
+                    self.reference_clip = Some(m.clip);
+                } else if nested {
                     accumulate_soa(&mut scratch.accum, &scratch.pose, m.weight, m.mask(rig));
                 } else {
                     accumulate_soa(&mut self.accum, &scratch.pose, w, m.mask(rig));
+                }
+                if clip.weights.weights.is_empty() {
+                    // Rest weights (the accumulation below adds them once, normalized).
+                    for (o, &x) in self.weights.iter_mut().zip(rig.model.rest_weights()) {
+                        *o += w * x;
+                    }
+                    weight_sum += w;
+                    if additive && !direct {
+                        accumulate_soa(&mut self.ref_accum, &clip.first_pose, w, m.mask(rig));
+                        for (o, &x) in self.ref_weights.iter_mut().zip(&clip.first_weights) {
+                            *o += w * x;
+                        }
+                    }
+                    continue;
                 }
                 scratch.weights.copy_from_slice(rig.model.rest_weights());
                 let local = m.local_secs(m.progress_secs) as f32;
@@ -701,7 +738,7 @@ impl Layer {
                     *o += w * x;
                 }
                 weight_sum += w;
-                if additive {
+                if additive && !direct {
                     accumulate_soa(&mut self.ref_accum, &clip.first_pose, w, m.mask(rig));
                     for (o, &x) in self.ref_weights.iter_mut().zip(&clip.first_weights) {
                         *o += w * x;
@@ -721,14 +758,16 @@ impl Layer {
                 root.add(&m, slot_weight);
             }
         }
-        finish_accum_soa(
-            &self.accum,
-            &rig.rest,
-            DEFAULT_BLEND_THRESHOLD,
-            &mut self.pose,
-        );
+        if !direct {
+            finish_accum_soa(
+                &self.accum,
+                &rig.rest,
+                DEFAULT_BLEND_THRESHOLD,
+                &mut self.pose,
+            );
+        }
         normalize_weights(&mut self.weights, weight_sum, rig.model.rest_weights());
-        if additive {
+        if additive && !direct {
             finish_accum_soa(
                 &self.ref_accum,
                 &rig.rest,
@@ -760,10 +799,14 @@ impl Layer {
         self.accum.fill(SoaAccum::ZERO);
         let mut progress = [0.0f64; MAX_MEMBERS];
         let order = self.blend_order();
-        let nested = order.iter().flatten().count() > 1;
+        // Several motions at once with a multi-clip one among them: each multi-clip motion
+        // is blended on its own first (a blend fades in as the pose it shows); one-clip
+        // motions add their sample directly.
+        let several = order.iter().flatten().count() > 1;
         for &k in order.iter().flatten() {
             let slot = &self.slots[k];
             slot.state.progress_ahead(rig, ahead_secs, &mut progress);
+            let nested = several && !slot.state.is_single_clip();
             if nested {
                 scratch.accum.fill(SoaAccum::ZERO);
             }
@@ -771,7 +814,6 @@ impl Layer {
                 if slot.weight * m.weight <= 0.0 {
                     continue;
                 }
-                scratch.pose.copy_from_slice(&rig.rest);
                 let mut cursor = m.cursor;
                 sample_member(rig, m, &mut cursor, p, &mut scratch.pose);
                 if nested {
@@ -900,7 +942,6 @@ pub(crate) fn prime_root(rig: &Rig, state: &mut MotionState, scratch: &mut Scrat
         return;
     }
     for m in state.members_mut() {
-        scratch.pose.copy_from_slice(&rig.rest);
         let mut cursor = m.cursor;
         if let Some(d) = sample_member(rig, m, &mut cursor, m.progress_secs, &mut scratch.pose) {
             m.root = d;

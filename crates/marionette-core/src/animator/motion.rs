@@ -233,6 +233,15 @@ impl MotionState {
         Ok(())
     }
 
+    /// One clip sampled at full weight without a mask: its pose needs no normalizing.
+    pub(crate) fn is_single_clip(&self) -> bool {
+        let mut sampled = self.members().iter().filter(|m| m.weight > 0.0);
+        sampled
+            .next()
+            .is_some_and(|m| m.weight == 1.0 && m.mask == NO_MASK)
+            && sampled.next().is_none()
+    }
+
     /// The members in use.
     pub(crate) fn members(&self) -> &[Member] {
         &self.members[..self.count]

@@ -436,6 +436,8 @@ fn runtime_data_is_send_and_sync() {
     send_sync::<SoaTransform>();
     send_sync::<SoaCursor>();
     send_sync::<crate::crowd::Crowd>();
+    send_sync::<crate::animator::Animator>();
+    send_sync::<crate::animator::Rig>();
     send_sync::<crate::skin_simd::SkinningStreams>();
     send_sync::<crate::Model>();
 }
