@@ -253,6 +253,8 @@ pub struct MarkerSyncGroup {
     members: Vec<SyncMarkers>,
     /// Per member: its marker index matching the leader's marker 0.
     offsets: Vec<usize>,
+    /// Per member: its clip duration, seconds (kept so `advance` allocates nothing).
+    durations: Vec<f64>,
     /// Marker phase in the leader's (member 0's) numbering, `[0, n)`.
     phase: f64,
 }
@@ -281,9 +283,11 @@ impl MarkerSyncGroup {
             }
             offsets.push(off.unwrap_or(0));
         }
+        let durations = members.iter().map(|m| m.duration_secs).collect();
         Ok(MarkerSyncGroup {
             members,
             offsets,
+            durations,
             phase: 0.0,
         })
     }
@@ -309,17 +313,17 @@ impl MarkerSyncGroup {
     }
 
     /// Advances by `dt_secs >= 0` under `weights` (one per member): segment `k` lasts
-    /// `Σ wᵢ·segᵢₖ / Σ wᵢ` seconds.
+    /// `Σ wᵢ·segᵢₖ / Σ wᵢ` seconds. Allocates nothing.
     pub fn advance(&mut self, dt_secs: f64, weights: &[f32]) -> Result<(), SyncError> {
         let mut dt = check_finite("marker sync step", dt_secs)?;
-        let durations: Vec<f64> = self.members.iter().map(|m| m.duration_secs).collect();
-        let total = check_members(weights, &durations)?;
+        let durations = &self.durations;
+        let total = check_members(weights, durations)?;
         if dt < 0.0 {
             return Err(SyncError::Markers(format!("step {dt} s is negative")));
         }
         let n = self.members[0].len();
         // At most one full cycle of segments per iteration batch; whole cycles first.
-        let cycle = cycle_secs(weights, &durations)?;
+        let cycle = cycle_secs(weights, durations)?;
         dt = dt.rem_euclid(cycle);
         let seg_len = |k: usize| -> f64 {
             self.members

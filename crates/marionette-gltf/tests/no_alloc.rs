@@ -159,6 +159,17 @@ fn hot_paths_allocate_nothing() {
             .unwrap();
     });
 
+    // Marker sync groups advance without allocating.
+    {
+        use marionette_core::{MarkerSyncGroup, SyncMarkers};
+        let a = SyncMarkers::new(1.0, &[("l", 0.1), ("r", 0.6)]).unwrap();
+        let b = SyncMarkers::new(0.7, &[("l", 0.2), ("r", 0.5)]).unwrap();
+        let mut group = MarkerSyncGroup::new(vec![a, b]).unwrap();
+        count("marker sync advance", || {
+            group.advance(1.0 / 60.0, &[0.3, 0.7]).unwrap();
+        });
+    }
+
     // An animator with three layers (base cross-fading Walk → Run with phase sync, an
     // upper-body override playing a 1D blend space, an additive layer), events and root
     // motion: 1,000 updates, the transition in flight throughout.
