@@ -21,7 +21,9 @@ use crate::load::load;
 use crate::sample::resolve_clip;
 use clap::Args;
 use glam::{Mat4, Vec3};
-use marionette_core::animator::{Animator, LayerSpec, MotionId, Play, Rig, SyncMode, Transition};
+use marionette_core::animator::{
+    Animator, LayerSpec, MotionId, Outputs, Play, Rig, SyncMode, Transition,
+};
 use marionette_core::blend::lerp_poses;
 use marionette_core::compress::CompressionSettings;
 use marionette_core::crowd::{Crowd, TwoClipState};
@@ -442,7 +444,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             LayerSpec::base("base"),
             LayerSpec::additive("upper additive", 0.5, Some(upper_body(model)?)),
         ];
-        let mut one = Crowd::new(rig.clone(), &layers, 1, |i, x| {
+        let mut one = Crowd::new(rig.clone(), &layers, Outputs::PALETTES, 1, |i, x| {
             animator_character(i, x, ma, mb)
         })
         .map_err(|e| e.to_string())?;
@@ -463,9 +465,13 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
                     ms_per_frame: time_crowd(&mut crowd, &pool),
                 });
                 drop(crowd);
-                let mut crowd = Crowd::new(rig.clone(), &layers, characters, |i, x| {
-                    animator_character(i, x, ma, mb)
-                })
+                let mut crowd = Crowd::new(
+                    rig.clone(),
+                    &layers,
+                    Outputs::PALETTES,
+                    characters,
+                    |i, x| animator_character(i, x, ma, mb),
+                )
                 .map_err(|e| e.to_string())?;
                 animator_rows.push(CrowdRow {
                     characters,

@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use glam::Mat4;
 
-use crate::animator::{Animator, AnimatorError, LayerSpec, MotionId, Play, Rig};
+use crate::animator::{Animator, AnimatorError, LayerSpec, MotionId, Outputs, Play, Rig};
 
 /// Characters of one rig.
 pub struct Crowd {
@@ -28,17 +28,18 @@ pub struct TwoClipState {
 }
 
 impl Crowd {
-    /// `count` characters with `layers`, each set up by `setup(index, animator)` (play its
-    /// motions, set its weights) before the first update.
+    /// `count` characters with `layers` keeping `outputs`, each set up by
+    /// `setup(index, animator)` (play its motions, set its weights) before the first update.
     pub fn new(
         rig: Arc<Rig>,
         layers: &[LayerSpec],
+        outputs: Outputs,
         count: usize,
         mut setup: impl FnMut(usize, &mut Animator) -> Result<(), AnimatorError>,
     ) -> Result<Crowd, AnimatorError> {
         let mut animators = Vec::with_capacity(count);
         for i in 0..count {
-            let mut a = Animator::new(rig.clone(), layers)?;
+            let mut a = Animator::with_outputs(rig.clone(), layers, outputs)?;
             setup(i, &mut a)?;
             animators.push(a);
         }
@@ -46,21 +47,28 @@ impl Crowd {
     }
 
     /// One character per `states` entry, each playing `blend` (a two-clip synced blend of
-    /// the rig, see [`Rig::add_blend`]) looping at rate 1 from its phase with its weight.
+    /// the rig, see [`Rig::add_blend`]) looping at rate 1 from its phase with its weight;
+    /// the characters keep their palettes only ([`Outputs::PALETTES`]).
     pub fn two_clip(
         rig: Arc<Rig>,
         blend: MotionId,
         states: &[TwoClipState],
     ) -> Result<Crowd, AnimatorError> {
-        Self::new(rig, &[LayerSpec::base("base")], states.len(), |i, a| {
-            let s = states[i];
-            let play = Play {
-                start_ratio: f64::from(s.phase),
-                ..Play::repeat(1.0)
-            };
-            a.play(0, blend, &play)?;
-            a.set_blend_weights(0, &[1.0 - s.weight, s.weight])
-        })
+        Self::new(
+            rig,
+            &[LayerSpec::base("base")],
+            Outputs::PALETTES,
+            states.len(),
+            |i, a| {
+                let s = states[i];
+                let play = Play {
+                    start_ratio: f64::from(s.phase),
+                    ..Play::repeat(1.0)
+                };
+                a.play(0, blend, &play)?;
+                a.set_blend_weights(0, &[1.0 - s.weight, s.weight])
+            },
+        )
     }
 
     /// Number of characters.

@@ -12,7 +12,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = Arc::new(marionette_gltf::load(path)?.model);
     let mut rig = Rig::new(model.clone())?;
     let (walk, run) = (rig.find("Walk")?, rig.find("Run")?);
-    let step = |t| ClipEvent { name: "footstep".into(), time_secs: t };
+    let step = |t| ClipEvent {
+        name: "footstep".into(),
+        time_secs: t,
+    };
     rig.set_events(walk.0 as usize, vec![step(0.1), step(0.45)])?;
     rig.set_events(run.0 as usize, vec![step(0.2), step(0.75)])?;
     let hips = model.skeleton.find_by_name("b_Hip_01").ok_or("no hips")?;
@@ -26,13 +29,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         fox.update(1.0 / 60.0); // no Result, no allocation
         for e in fox.events() {
-            println!("{:.3} s: {} ({})", e.time_secs, fox.event_name(e), rig_clip(&fox, e.clip));
+            println!(
+                "{:.3} s: {} ({})",
+                e.time_secs,
+                fox.event_name(e),
+                rig_clip(&fox, e.clip)
+            );
         }
         fox.palette_rows(0, &mut rows);
         upload_to_gpu(affine_rows_bytes(&rows));
     }
     let moved = fox.root_motion_total();
-    println!("root motion after 3 s: {:?}, heading {:?}", moved.translation, moved.rotation);
+    println!(
+        "root motion after 3 s: {:?}, heading {:?}",
+        moved.translation, moved.rotation
+    );
     Ok(())
 }
 

@@ -14,7 +14,9 @@ use crate::transform::Transform;
 use super::error::AnimatorError;
 use super::events::{AnimatorEvent, EventSink};
 use super::inertial::VELOCITY_PROBE_SECS;
-use super::layer::{Layer, LayerMode, LayerSpec, LayerState, Scratch, Transition, TransitionMode};
+use super::layer::{
+    with_scratch, Layer, LayerMode, LayerSpec, LayerState, Scratch, Transition, TransitionMode,
+};
 use super::motion::Play;
 use super::rig::{MotionId, Rig};
 use super::root_motion::{lerp_motion, RootMotion, RootMotionAccum};
@@ -42,6 +44,35 @@ pub fn affine_rows_bytes(rows: &[AffineRows]) -> &[u8] {
     unsafe { std::slice::from_raw_parts(rows.as_ptr().cast::<u8>(), std::mem::size_of_val(rows)) }
 }
 
+/// Which per-joint outputs an animator keeps besides its palettes and morph weights.
+/// A crowd that only renders needs neither (its characters then keep ~1 KB of state and
+/// their palettes, and the intermediate poses stay in the updating thread's cache).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Outputs {
+    /// [`Animator::local_pose`] / [`Animator::local_pose_soa`].
+    pub local_pose: bool,
+    /// [`Animator::model_matrices`].
+    pub model_matrices: bool,
+}
+
+impl Default for Outputs {
+    /// Everything.
+    fn default() -> Self {
+        Outputs {
+            local_pose: true,
+            model_matrices: true,
+        }
+    }
+}
+
+impl Outputs {
+    /// Palettes and morph weights only.
+    pub const PALETTES: Outputs = Outputs {
+        local_pose: false,
+        model_matrices: false,
+    };
+}
+
 /// One character's animation state and outputs. Build it once (this allocates every buffer
 /// it will use); [`Animator::update`] allocates nothing and cannot fail.
 ///
@@ -55,7 +86,7 @@ pub struct Animator {
     spawn_secs: f64,
     time_secs: f64,
     layers: Vec<Layer>,
-    scratch: Scratch,
+    outputs: Outputs,
     /// Poses measured at an inertialized transition's start (sized on the first one).
     probes: [Vec<SoaTransform>; 6],
     local: Vec<SoaTransform>,
@@ -68,8 +99,18 @@ pub struct Animator {
 }
 
 impl Animator {
-    /// An animator of `rig` with `layers` (at least one), at character time 0.
+    /// An animator of `rig` with `layers` (at least one), at character time 0, keeping
+    /// every output.
     pub fn new(rig: Arc<Rig>, layers: &[LayerSpec]) -> Result<Animator, AnimatorError> {
+        Self::with_outputs(rig, layers, Outputs::default())
+    }
+
+    /// As [`Animator::new`], keeping only `outputs` (palettes and morph weights always).
+    pub fn with_outputs(
+        rig: Arc<Rig>,
+        layers: &[LayerSpec],
+        outputs: Outputs,
+    ) -> Result<Animator, AnimatorError> {
         if layers.is_empty() {
             return Err(AnimatorError::Invalid(
                 "an animator needs at least one layer".into(),
@@ -83,19 +124,22 @@ impl Animator {
             .map(|spec| Layer::new(&rig, spec))
             .collect::<Result<Vec<_>, _>>()?;
         let model = &rig.model;
-        let rest = rig.rest.clone();
         let mut a = Animator {
             spawn_secs: 0.0,
             time_secs: 0.0,
             layers,
-            scratch: Scratch {
-                pose: rest.clone(),
-                accum: vec![crate::soa::SoaAccum::ZERO; rest.len()],
-                weights: model.rest_weights().to_vec(),
-            },
+            outputs,
             probes: Default::default(),
-            local: rest,
-            model: vec![Mat4::IDENTITY; model.skeleton.joint_count()],
+            local: if outputs.local_pose {
+                rig.rest.clone()
+            } else {
+                Vec::new()
+            },
+            model: if outputs.model_matrices {
+                vec![Mat4::IDENTITY; model.skeleton.joint_count()]
+            } else {
+                Vec::new()
+            },
             palettes: model
                 .skins
                 .iter()
@@ -107,7 +151,7 @@ impl Animator {
             root_total: RootMotionAccum::default(),
             rig,
         };
-        a.compose();
+        a.refresh();
         Ok(a)
     }
 
@@ -171,7 +215,8 @@ impl Animator {
     ) -> Result<(), AnimatorError> {
         let l = self.layer_index(layer)?;
         self.layers[l].inertial.active = false;
-        self.layers[l].cut_to(&self.rig, motion, play, None, &mut self.scratch)?;
+        let (rig, layer) = (&self.rig, &mut self.layers[l]);
+        with_scratch(rig, |s| layer.cut_to(rig, motion, play, None, s))?;
         self.refresh();
         Ok(())
     }
@@ -190,14 +235,10 @@ impl Animator {
         match transition.mode {
             TransitionMode::CrossFade => {
                 let now = self.time_secs;
-                self.layers[l].cross_fade(
-                    &self.rig,
-                    now,
-                    motion,
-                    play,
-                    transition,
-                    &mut self.scratch,
-                )?
+                let (rig, layer) = (&self.rig, &mut self.layers[l]);
+                with_scratch(rig, |s| {
+                    layer.cross_fade(rig, now, motion, play, transition, s)
+                })?
             }
             TransitionMode::Inertialize => self.inertialize(l, motion, play, transition)?,
         }
@@ -253,13 +294,16 @@ impl Animator {
                 ))
             }
         };
-        layer.evaluate_ahead(rig, now, -h, true, &mut self.scratch, s0);
-        layer.evaluate_ahead(rig, now, 0.0, true, &mut self.scratch, s1);
-        layer.evaluate_ahead(rig, now, h, true, &mut self.scratch, s2);
-        layer.cut_to(rig, motion, play, phase, &mut self.scratch)?;
-        layer.evaluate_ahead(rig, now, 0.0, false, &mut self.scratch, t0);
-        layer.evaluate_ahead(rig, now, h, false, &mut self.scratch, t1);
-        layer.evaluate_ahead(rig, now, 2.0 * h, false, &mut self.scratch, t2);
+        with_scratch(rig, |s| {
+            layer.evaluate_ahead(rig, now, -h, true, s, s0);
+            layer.evaluate_ahead(rig, now, 0.0, true, s, s1);
+            layer.evaluate_ahead(rig, now, h, true, s, s2);
+            layer.cut_to(rig, motion, play, phase, s)?;
+            layer.evaluate_ahead(rig, now, 0.0, false, s, t0);
+            layer.evaluate_ahead(rig, now, h, false, s, t1);
+            layer.evaluate_ahead(rig, now, 2.0 * h, false, s, t2);
+            Ok::<(), AnimatorError>(())
+        })?;
         layer
             .inertial
             .start(now, secs as f32, [s0, s1, s2], [t0, t1, t2]);
@@ -332,10 +376,7 @@ impl Animator {
             layer.advance(&self.rig, i, t0, t1, &mut self.events);
         }
         self.time_secs = t1;
-        for layer in &mut self.layers {
-            layer.evaluate(&self.rig, t1, &mut self.scratch);
-        }
-        self.compose();
+        self.evaluate();
         if self.rig.root_motion.is_some() {
             self.root_total.apply(&self.root_delta);
         }
@@ -347,40 +388,56 @@ impl Animator {
         self.update(global_secs - self.spawn_secs - self.time_secs);
     }
 
-    /// Recomputes the outputs at the current time after a command, without advancing.
+    /// Recomputes the outputs at the current time after a command, without advancing
+    /// (root motion is measured between updates: a refresh reports none).
     fn refresh(&mut self) {
-        let t = self.time_secs;
-        for layer in &mut self.layers {
-            // Root motion is measured between updates; a refresh reports none.
-            layer.evaluate(&self.rig, t, &mut self.scratch);
-        }
-        self.compose();
+        self.evaluate();
         self.root_delta = RootMotion::IDENTITY;
     }
 
-    /// Layers → local pose, morph weights, root motion; then model matrices and palettes.
-    fn compose(&mut self) {
-        let rig = &self.rig;
+    /// Evaluates every layer at the current time and composes them: local pose, morph
+    /// weights, root motion; then model matrices and palettes.
+    fn evaluate(&mut self) {
+        let rig = self.rig.clone();
+        with_scratch(&rig, |s| self.evaluate_with(&rig, s));
+    }
+
+    fn evaluate_with(&mut self, rig: &Rig, s: &mut Scratch) {
+        let t = self.time_secs;
+        // The kept outputs, or the thread's scratch (moved out and back: no copy).
+        let mut local = std::mem::take(if self.outputs.local_pose {
+            &mut self.local
+        } else {
+            &mut s.local
+        });
+        let mut model_mats = std::mem::take(if self.outputs.model_matrices {
+            &mut self.model
+        } else {
+            &mut s.model
+        });
         // A full-weight unmasked bottom layer replaces the rest pose entirely.
         let covered = self.layers.first().is_some_and(|l| {
             l.mode == LayerMode::Override && l.weight_now == 1.0 && l.mask.is_none()
         });
         if !covered {
-            self.local.copy_from_slice(&rig.rest);
+            local.copy_from_slice(&rig.rest);
             self.weights.copy_from_slice(rig.model.rest_weights());
         }
         let mut root = RootMotion::IDENTITY;
         let mut root_weight = 0.0f32;
-        for layer in &self.layers {
+        for layer in &mut self.layers {
             let w = layer.weight_now;
             if w == 0.0 {
+                // Not sampled: its root motion restarts from its next sample.
+                layer.skip();
                 continue;
             }
+            layer.evaluate(rig, t, s);
             let mask = layer.mask.as_deref();
             match layer.mode {
                 LayerMode::Override => {
-                    override_soa(&mut self.local, &layer.pose, w, mask);
-                    lerp_weights(&mut self.weights, &layer.weights, w);
+                    override_soa(&mut local, &s.layer_pose, w, mask);
+                    lerp_weights(&mut self.weights, &s.layer_weights, w);
                     if layer.root_weight > 0.0 {
                         let wr = w * layer.mask_root;
                         root = if root_weight == 0.0 {
@@ -397,11 +454,14 @@ impl Animator {
                             let clip = &rig.clips[c as usize];
                             (&clip.first_pose, &clip.first_weights)
                         }
-                        None => (&layer.reference, &layer.ref_weights),
+                        None => (&s.reference, &s.ref_weights),
                     };
-                    additive_soa(&mut self.local, &layer.pose, reference, w, mask);
-                    for ((o, &x), &r) in
-                        self.weights.iter_mut().zip(&layer.weights).zip(ref_weights)
+                    additive_soa(&mut local, &s.layer_pose, reference, w, mask);
+                    for ((o, &x), &r) in self
+                        .weights
+                        .iter_mut()
+                        .zip(&s.layer_weights)
+                        .zip(ref_weights)
                     {
                         *o += w * (x - r);
                     }
@@ -412,9 +472,9 @@ impl Animator {
         let model = &rig.model;
         soa_local_to_model(
             model.skeleton.parents(),
-            &self.local,
+            &local,
             Mat4::IDENTITY,
-            &mut self.model,
+            &mut model_mats,
         );
         for ((skin, palette), &affine) in model
             .skins
@@ -423,28 +483,41 @@ impl Animator {
             .zip(&rig.affine_skins)
         {
             if affine {
-                affine_palette_kernel(&skin.joints, &skin.inverse_bind, &self.model, palette);
+                affine_palette_kernel(&skin.joints, &skin.inverse_bind, &model_mats, palette);
             } else {
                 for ((o, &j), ibm) in palette.iter_mut().zip(&skin.joints).zip(&skin.inverse_bind) {
-                    *o = self.model[j as usize] * *ibm;
+                    *o = model_mats[j as usize] * *ibm;
                 }
             }
         }
+        if self.outputs.local_pose {
+            self.local = local;
+        } else {
+            s.local = local;
+        }
+        if self.outputs.model_matrices {
+            self.model = model_mats;
+        } else {
+            s.model = model_mats;
+        }
     }
 
-    /// The local pose (SoA: four joints per element; see [`crate::soa`]).
+    /// The local pose (SoA: four joints per element; see [`crate::soa`]); empty unless
+    /// kept ([`Outputs::local_pose`]).
     #[must_use]
     pub fn local_pose_soa(&self) -> &[SoaTransform] {
         &self.local
     }
 
-    /// The local pose, one transform per joint, into `out` (at least one per joint).
+    /// The local pose, one transform per joint, into `out` (at least one per joint);
+    /// nothing unless kept ([`Outputs::local_pose`]).
     pub fn local_pose(&self, out: &mut [Transform]) {
         let n = self.model.len().min(out.len());
         from_soa(&self.local, &mut out[..n]);
     }
 
-    /// Model-space matrix of every joint (attach a weapon, aim a camera).
+    /// Model-space matrix of every joint (attach a weapon, aim a camera); empty unless
+    /// kept ([`Outputs::model_matrices`]).
     #[must_use]
     pub fn model_matrices(&self) -> &[Mat4] {
         &self.model
@@ -518,6 +591,11 @@ impl Animator {
         &self,
         buffers: &mut crate::PoseBuffers,
     ) -> Result<(), AnimatorError> {
+        if self.outputs != Outputs::default() {
+            return Err(AnimatorError::Invalid(
+                "this animator keeps only its palettes (Outputs::PALETTES)".into(),
+            ));
+        }
         let n = self.model.len();
         if buffers.local.len() < n
             || buffers.model.len() < n

@@ -4,7 +4,7 @@ use crate::events::EventTrack;
 use crate::playback::Playback;
 
 /// Most events one update keeps; more are counted in [`super::Animator::events_dropped`].
-pub const MAX_EVENTS_PER_UPDATE: usize = 256;
+pub const MAX_EVENTS_PER_UPDATE: usize = 64;
 
 /// An event crossed by the last update.
 #[derive(Clone, Copy, Debug, PartialEq)]

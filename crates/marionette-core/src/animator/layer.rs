@@ -221,27 +221,75 @@ pub(crate) struct Layer {
     pub target: Option<usize>,
     pub fade: Option<Fade>,
     pub inertial: Inertialization,
-    accum: Vec<SoaAccum>,
-    ref_accum: Vec<SoaAccum>,
-    pub pose: Vec<SoaTransform>,
-    pub reference: Vec<SoaTransform>,
-    /// The additive reference is this clip's first frame (`reference` unused).
+    /// After `evaluate`: the additive reference is this clip's first frame
+    /// (`Scratch::reference` unused).
     pub reference_clip: Option<u32>,
-    pub weights: Vec<f32>,
-    pub ref_weights: Vec<f32>,
     pub root_delta: RootMotion,
     pub root_weight: f32,
     old_progress: [f64; MAX_MEMBERS],
     started: u64,
 }
 
-/// Scratch shared by the layers of one animator.
-#[derive(Clone)]
+/// Per-thread scratch of animator updates: everything an update needs only while it
+/// runs, so an animator keeps just its state and outputs (crowds stay small in memory).
+/// Sized on a thread's first update of a rig this large; never shrunk.
+#[derive(Default)]
 pub(crate) struct Scratch {
+    /// A clip's sample.
     pub pose: Vec<SoaTransform>,
     /// One motion's accumulation while several are blended.
     pub accum: Vec<SoaAccum>,
+    /// A clip's morph weights.
     pub weights: Vec<f32>,
+    /// The layer being evaluated: accumulation, pose, morph weights.
+    pub layer_accum: Vec<SoaAccum>,
+    pub layer_pose: Vec<SoaTransform>,
+    pub layer_weights: Vec<f32>,
+    /// Additive layers: the reference (first frames) accumulation, pose, weights.
+    pub ref_accum: Vec<SoaAccum>,
+    pub reference: Vec<SoaTransform>,
+    pub ref_weights: Vec<f32>,
+    /// Local pose and model matrices of animators that do not keep them.
+    pub local: Vec<SoaTransform>,
+    pub model: Vec<glam::Mat4>,
+}
+
+impl Scratch {
+    /// Sizes every buffer for `rig` (allocating only when it grows).
+    pub(crate) fn fit(&mut self, rig: &Rig) {
+        let groups = rig.rest.len();
+        let weights = rig.model.rest_weights().len();
+        let joints = rig.model.skeleton.joint_count();
+        fn fit<T: Clone>(v: &mut Vec<T>, n: usize, x: T) {
+            if v.len() != n {
+                v.resize(n, x);
+            }
+        }
+        fit(&mut self.pose, groups, SoaTransform::IDENTITY);
+        fit(&mut self.accum, groups, SoaAccum::ZERO);
+        fit(&mut self.weights, weights, 0.0);
+        fit(&mut self.layer_accum, groups, SoaAccum::ZERO);
+        fit(&mut self.layer_pose, groups, SoaTransform::IDENTITY);
+        fit(&mut self.layer_weights, weights, 0.0);
+        fit(&mut self.ref_accum, groups, SoaAccum::ZERO);
+        fit(&mut self.reference, groups, SoaTransform::IDENTITY);
+        fit(&mut self.ref_weights, weights, 0.0);
+        fit(&mut self.local, groups, SoaTransform::IDENTITY);
+        fit(&mut self.model, joints, glam::Mat4::IDENTITY);
+    }
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+}
+
+/// Runs `f` with this thread's scratch, sized for `rig`.
+pub(crate) fn with_scratch<R>(rig: &Rig, f: impl FnOnce(&mut Scratch) -> R) -> R {
+    SCRATCH.with(|s| {
+        let mut s = s.borrow_mut();
+        s.fit(rig);
+        f(&mut s)
+    })
 }
 
 impl Layer {
@@ -267,8 +315,6 @@ impl Layer {
             (Some(m), Some(e)) => m.weights()[e.settings.joint as usize],
             _ => 1.0,
         };
-        let groups = rig.rest.len();
-        let n_weights = rig.model.rest_weights().len();
         Ok(Layer {
             name: spec.name.clone(),
             mode: spec.mode,
@@ -285,13 +331,7 @@ impl Layer {
             target: None,
             fade: None,
             inertial: Inertialization::with_joints(joints),
-            accum: vec![SoaAccum::ZERO; groups],
-            ref_accum: vec![SoaAccum::ZERO; groups],
-            pose: rig.rest.clone(),
-            reference: rig.rest.clone(),
             reference_clip: None,
-            weights: rig.model.rest_weights().to_vec(),
-            ref_weights: vec![0.0; n_weights],
             root_delta: RootMotion::IDENTITY,
             root_weight: 0.0,
             old_progress: [0.0; MAX_MEMBERS],
@@ -351,6 +391,16 @@ impl Layer {
             ratio: self.target_state().map_or(0.0, MotionState::ratio),
             weight: self.weight_now,
         }
+    }
+
+    /// Marks the layer unsampled this update (weight 0).
+    pub(crate) fn skip(&mut self) {
+        for slot in &mut self.slots {
+            for m in slot.state.members_mut() {
+                m.root_valid = false;
+            }
+        }
+        self.root_weight = 0.0;
     }
 
     /// Phase of the strongest playing motion.
@@ -643,11 +693,11 @@ impl Layer {
         }
     }
 
-    /// Samples and blends the layer's motions at their current progress into `self.pose`
+    /// Samples and blends the layer's motions at their current progress into `scratch.layer_pose`
     /// (and morph weights, the additive reference and the root-motion delta).
     pub(crate) fn evaluate(&mut self, rig: &Rig, now: f64, scratch: &mut Scratch) {
         let additive = self.mode == LayerMode::Additive;
-        self.weights.fill(0.0);
+        scratch.layer_weights.fill(0.0);
         let mut weight_sum = 0.0f32;
         let mut root = MotionSum::default();
         let offsets = rig.model.weight_offsets();
@@ -665,10 +715,10 @@ impl Layer {
             });
         self.reference_clip = None;
         if !direct {
-            self.accum.fill(SoaAccum::ZERO);
+            scratch.layer_accum.fill(SoaAccum::ZERO);
             if additive {
-                self.ref_accum.fill(SoaAccum::ZERO);
-                self.ref_weights.fill(0.0);
+                scratch.ref_accum.fill(SoaAccum::ZERO);
+                scratch.ref_weights.fill(0.0);
             }
         }
         for &k in order.iter().flatten() {
@@ -689,7 +739,7 @@ impl Layer {
                 // One clip at full weight (no transition, no blend): sampled straight into
                 // the layer's pose. (`sample_soa` writes every group.)
                 let target = if direct {
-                    &mut self.pose
+                    &mut scratch.layer_pose
                 } else {
                     &mut scratch.pose
                 };
@@ -715,17 +765,21 @@ impl Layer {
                 } else if nested {
                     accumulate_soa(&mut scratch.accum, &scratch.pose, m.weight, m.mask(rig));
                 } else {
-                    accumulate_soa(&mut self.accum, &scratch.pose, w, m.mask(rig));
+                    accumulate_soa(&mut scratch.layer_accum, &scratch.pose, w, m.mask(rig));
                 }
                 if clip.weights.weights.is_empty() {
                     // Rest weights (the accumulation below adds them once, normalized).
-                    for (o, &x) in self.weights.iter_mut().zip(rig.model.rest_weights()) {
+                    for (o, &x) in scratch
+                        .layer_weights
+                        .iter_mut()
+                        .zip(rig.model.rest_weights())
+                    {
                         *o += w * x;
                     }
                     weight_sum += w;
                     if additive && !direct {
-                        accumulate_soa(&mut self.ref_accum, &clip.first_pose, w, m.mask(rig));
-                        for (o, &x) in self.ref_weights.iter_mut().zip(&clip.first_weights) {
+                        accumulate_soa(&mut scratch.ref_accum, &clip.first_pose, w, m.mask(rig));
+                        for (o, &x) in scratch.ref_weights.iter_mut().zip(&clip.first_weights) {
                             *o += w * x;
                         }
                     }
@@ -734,13 +788,13 @@ impl Layer {
                 scratch.weights.copy_from_slice(rig.model.rest_weights());
                 let local = m.local_secs(m.progress_secs) as f32;
                 sample_weights(&clip.weights, local, offsets, &mut scratch.weights);
-                for (o, &x) in self.weights.iter_mut().zip(&scratch.weights) {
+                for (o, &x) in scratch.layer_weights.iter_mut().zip(&scratch.weights) {
                     *o += w * x;
                 }
                 weight_sum += w;
                 if additive && !direct {
-                    accumulate_soa(&mut self.ref_accum, &clip.first_pose, w, m.mask(rig));
-                    for (o, &x) in self.ref_weights.iter_mut().zip(&clip.first_weights) {
+                    accumulate_soa(&mut scratch.ref_accum, &clip.first_pose, w, m.mask(rig));
+                    for (o, &x) in scratch.ref_weights.iter_mut().zip(&clip.first_weights) {
                         *o += w * x;
                     }
                 }
@@ -752,7 +806,7 @@ impl Layer {
                     DEFAULT_BLEND_THRESHOLD,
                     &mut scratch.pose,
                 );
-                accumulate_soa(&mut self.accum, &scratch.pose, slot_weight, None);
+                accumulate_soa(&mut scratch.layer_accum, &scratch.pose, slot_weight, None);
             }
             if let Some(m) = motion.finish_weighted() {
                 root.add(&m, slot_weight);
@@ -760,23 +814,31 @@ impl Layer {
         }
         if !direct {
             finish_accum_soa(
-                &self.accum,
+                &scratch.layer_accum,
                 &rig.rest,
                 DEFAULT_BLEND_THRESHOLD,
-                &mut self.pose,
+                &mut scratch.layer_pose,
             );
         }
-        normalize_weights(&mut self.weights, weight_sum, rig.model.rest_weights());
+        normalize_weights(
+            &mut scratch.layer_weights,
+            weight_sum,
+            rig.model.rest_weights(),
+        );
         if additive && !direct {
             finish_accum_soa(
-                &self.ref_accum,
+                &scratch.ref_accum,
                 &rig.rest,
                 DEFAULT_BLEND_THRESHOLD,
-                &mut self.reference,
+                &mut scratch.reference,
             );
-            normalize_weights(&mut self.ref_weights, weight_sum, rig.model.rest_weights());
+            normalize_weights(
+                &mut scratch.ref_weights,
+                weight_sum,
+                rig.model.rest_weights(),
+            );
         }
-        self.inertial.apply(now, &mut self.pose);
+        self.inertial.apply(now, &mut scratch.layer_pose);
         self.root_weight = if root.finish_weighted().is_some() {
             1.0
         } else {
@@ -796,7 +858,7 @@ impl Layer {
         scratch: &mut Scratch,
         out: &mut [SoaTransform],
     ) {
-        self.accum.fill(SoaAccum::ZERO);
+        scratch.layer_accum.fill(SoaAccum::ZERO);
         let mut progress = [0.0f64; MAX_MEMBERS];
         let order = self.blend_order();
         // Several motions at once with a multi-clip one among them: each multi-clip motion
@@ -820,7 +882,7 @@ impl Layer {
                     accumulate_soa(&mut scratch.accum, &scratch.pose, m.weight, m.mask(rig));
                 } else {
                     let w = slot.weight * m.weight;
-                    accumulate_soa(&mut self.accum, &scratch.pose, w, m.mask(rig));
+                    accumulate_soa(&mut scratch.layer_accum, &scratch.pose, w, m.mask(rig));
                 }
             }
             if nested {
@@ -831,10 +893,15 @@ impl Layer {
                     DEFAULT_BLEND_THRESHOLD,
                     &mut scratch.pose,
                 );
-                accumulate_soa(&mut self.accum, &scratch.pose, slot.weight, None);
+                accumulate_soa(&mut scratch.layer_accum, &scratch.pose, slot.weight, None);
             }
         }
-        finish_accum_soa(&self.accum, &rig.rest, DEFAULT_BLEND_THRESHOLD, out);
+        finish_accum_soa(
+            &scratch.layer_accum,
+            &rig.rest,
+            DEFAULT_BLEND_THRESHOLD,
+            out,
+        );
         if with_offset {
             self.inertial.peek(now + ahead_secs, out);
         }

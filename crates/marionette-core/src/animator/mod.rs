@@ -52,7 +52,7 @@ pub mod root_motion;
 mod sample;
 mod sequence;
 
-pub use animator::{affine_rows_bytes, AffineRows, Animator};
+pub use animator::{affine_rows_bytes, AffineRows, Animator, Outputs};
 pub use error::AnimatorError;
 pub use events::{AnimatorEvent, MAX_EVENTS_PER_UPDATE};
 pub use layer::{
