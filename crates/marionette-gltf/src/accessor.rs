@@ -154,7 +154,8 @@ fn decode_uint(bytes: &[u8], c: ComponentType) -> u32 {
 
 /// Decoded accessor data: `count` elements, their components flattened.
 pub struct Data<T> {
-    pub values: Vec<T>,
+    /// Shared: an accessor used by many primitives is decoded once (see `import`).
+    pub values: std::rc::Rc<[T]>,
     pub count: usize,
 }
 
@@ -255,13 +256,9 @@ pub fn read_u32(
     read_generic(root, buffers, index, expect, |b, c, _| decode_uint(b, c))
 }
 
-fn read_generic<T: Copy + Default>(
-    root: &Root,
-    buffers: &[Vec<u8>],
-    index: usize,
-    expect: &Expect,
-    decode_one: impl Fn(&[u8], ComponentType, bool) -> T,
-) -> Result<Data<T>, GltfError> {
+/// Checks that accessor `index` exists, has an allowed type and a sane count; returns
+/// (element count, components per element) without reading any data.
+pub fn check(root: &Root, index: usize, expect: &Expect) -> Result<(usize, usize), GltfError> {
     let err = |reason: String| GltfError::Accessor {
         index,
         usage: expect.usage.to_string(),
@@ -295,8 +292,27 @@ fn read_generic<T: Copy + Default>(
             acc.count.0
         )));
     }
-    let count = acc.count.0 as usize;
-    let dims = type_dims(t);
+    Ok((acc.count.0 as usize, type_dims(t)))
+}
+
+fn read_generic<T: Copy + Default>(
+    root: &Root,
+    buffers: &[Vec<u8>],
+    index: usize,
+    expect: &Expect,
+    decode_one: impl Fn(&[u8], ComponentType, bool) -> T,
+) -> Result<Data<T>, GltfError> {
+    let err = |reason: String| GltfError::Accessor {
+        index,
+        usage: expect.usage.to_string(),
+        reason,
+    };
+    let (count, dims) = check(root, index, expect)?;
+    let acc = &root.accessors[index];
+    let (Checked::Valid(t), Checked::Valid(ct)) = (acc.type_, acc.component_type) else {
+        return Err(err("has an invalid type or component type".into()));
+    };
+    let c = ct.0;
     let (offsets, elem_size) = component_offsets(t, c);
     let csize = component_size(c);
     let mut values = vec![T::default(); count * dims];
@@ -379,5 +395,8 @@ fn read_generic<T: Copy + Default>(
         }
     }
     // Without a buffer view or sparse data the spec says zeros: that is what `values` holds.
-    Ok(Data { values, count })
+    Ok(Data {
+        values: values.into(),
+        count,
+    })
 }

@@ -85,6 +85,7 @@ pub fn load_buffers(
     root: &gltf::json::Root,
     bin: Option<&[u8]>,
     base_dir: Option<&Path>,
+    asset_root: Option<&Path>,
 ) -> Result<Vec<Vec<u8>>, GltfError> {
     let mut out = Vec::with_capacity(root.buffers.len());
     for (index, buffer) in root.buffers.iter().enumerate() {
@@ -115,8 +116,8 @@ pub fn load_buffers(
                         "refers to external file '{uri}' but no base folder is known"
                     ))
                 })?;
-                let path = base.join(percent_decode(uri));
-                std::fs::read(&path).map_err(|e| bad(format!("{}: {e}", path.display())))?
+                read_external(base, asset_root.unwrap_or(base), uri, declared as u64, true)
+                    .map_err(|e| bad(e.to_string()))?
             }
         };
         if data.len() < declared {
@@ -130,7 +131,203 @@ pub fn load_buffers(
     Ok(out)
 }
 
-fn percent_decode(uri: &str) -> String {
+/// Largest file read for an external image (no `byteLength` bounds it): 256 MiB.
+pub const MAX_EXTERNAL_IMAGE_BYTES: u64 = 256 << 20;
+
+/// Deepest JSON nesting accepted at all (deeper input is refused before parsing).
+pub const MAX_JSON_DEPTH: usize = 10_000;
+/// Containers nested deeper than this are replaced by `null` before parsing: no part of the
+/// glTF schema the importer reads is nested more than a dozen levels, so only `extras` and
+/// unknown extensions can be that deep, and neither is read. This keeps serde_json's
+/// recursion limit (128) and the stack out of reach of valid but deep files.
+const KEEP_JSON_DEPTH: usize = 64;
+
+/// Why an external file was refused or could not be read (the message names the URI).
+#[derive(Debug)]
+pub struct ExternalError(pub String);
+
+impl std::fmt::Display for ExternalError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// Reads an external file named by `uri` (relative, percent-encoded) under `base`, only if
+/// it is a regular file inside `root` once symlinks are resolved. At most `limit` bytes are
+/// read: exactly `limit` when `exact` (a buffer's `byteLength`; the file must hold at least
+/// that many), otherwise the whole file, which must not be larger than `limit`.
+pub fn read_external(
+    base: &Path,
+    root: &Path,
+    uri: &str,
+    limit: u64,
+    exact: bool,
+) -> Result<Vec<u8>, ExternalError> {
+    use std::io::Read;
+    let refuse = |why: &str| ExternalError(format!("external file '{uri}' refused: {why}"));
+    let scheme_end = uri.find(|c: char| !(c.is_ascii_alphanumeric() || "+-.".contains(c)));
+    if let Some(i) = scheme_end {
+        if i > 0 && uri.as_bytes()[i] == b':' {
+            return Err(refuse("URI schemes other than data: are not allowed (only relative paths inside the asset's folder)"));
+        }
+    }
+    let decoded = percent_decode(uri)
+        .ok_or_else(|| refuse("the percent-decoded path is not UTF-8"))?;
+    if decoded.contains('\\') || decoded.contains('\0') {
+        return Err(refuse("backslashes and NUL are not allowed in paths"));
+    }
+    let rel = Path::new(&decoded);
+    if rel.is_absolute() || decoded.starts_with('/') {
+        return Err(refuse("absolute paths are not allowed"));
+    }
+    if rel
+        .components()
+        .any(|c| !matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir))
+    {
+        return Err(refuse("'..' is not allowed (the file must be inside the asset's folder)"));
+    }
+    let path = base.join(rel);
+    let io = |e: std::io::Error| ExternalError(format!("{}: {e}", path.display()));
+    let canonical = path.canonicalize().map_err(io)?;
+    let canonical_root = root.canonicalize().map_err(|e| {
+        ExternalError(format!("asset folder {}: {e}", root.display()))
+    })?;
+    if !canonical.starts_with(&canonical_root) {
+        return Err(refuse(&format!(
+            "it resolves to {}, outside the asset folder {} (symlink?)",
+            canonical.display(),
+            canonical_root.display()
+        )));
+    }
+    // Check before opening: opening a FIFO for reading would block.
+    let meta = std::fs::metadata(&canonical).map_err(io)?;
+    if !meta.is_file() {
+        return Err(refuse("not a regular file (device, FIFO, socket or folder)"));
+    }
+    let file = std::fs::File::open(&canonical).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
+    if !meta.is_file() {
+        return Err(refuse("not a regular file"));
+    }
+    let len = meta.len();
+    let want = if exact {
+        if len < limit {
+            return Err(ExternalError(format!(
+                "{}: declares {limit} bytes but the file has {len} (truncated?)",
+                path.display()
+            )));
+        }
+        limit
+    } else {
+        if len > limit {
+            return Err(refuse(&format!("{len} bytes, more than the limit of {limit}")));
+        }
+        len
+    };
+    let want_usize = usize::try_from(want).map_err(|_| refuse("too large for this machine"))?;
+    let mut out = Vec::new();
+    out.try_reserve_exact(want_usize)
+        .map_err(|_| refuse(&format!("cannot allocate {want} bytes")))?;
+    file.take(want).read_to_end(&mut out).map_err(io)?;
+    if out.len() as u64 != want {
+        return Err(ExternalError(format!(
+            "{}: the file shrank while being read ({} of {want} bytes)",
+            path.display(),
+            out.len()
+        )));
+    }
+    Ok(out)
+}
+
+/// Parses glTF JSON into a value: nesting deeper than [`MAX_JSON_DEPTH`] is refused, and
+/// containers deeper than `KEEP_JSON_DEPTH` (only `extras` or unknown extensions can be)
+/// are replaced by `null`, so valid files with deep `extras` load.
+pub fn parse_value(json: &[u8]) -> Result<serde_json::Value, GltfError> {
+    let stripped = strip_deep(json)?;
+    serde_json::from_slice(&stripped).map_err(|e| GltfError::Json(e.to_string()))
+}
+
+fn strip_deep(json: &[u8]) -> Result<std::borrow::Cow<'_, [u8]>, GltfError> {
+    // One pass without allocating: the maximum depth.
+    let mut depth = 0usize;
+    let mut max = 0usize;
+    let (mut in_str, mut esc) = (false, false);
+    for &b in json {
+        if in_str {
+            if esc {
+                esc = false;
+            } else if b == b'\\' {
+                esc = true;
+            } else if b == b'"' {
+                in_str = false;
+            }
+            continue;
+        }
+        match b {
+            b'"' => in_str = true,
+            b'{' | b'[' => {
+                depth += 1;
+                max = max.max(depth);
+                if depth > MAX_JSON_DEPTH {
+                    return Err(GltfError::Json(format!(
+                        "nested more than {MAX_JSON_DEPTH} levels deep"
+                    )));
+                }
+            }
+            b'}' | b']' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    if max <= KEEP_JSON_DEPTH {
+        return Ok(std::borrow::Cow::Borrowed(json));
+    }
+    let mut out = Vec::with_capacity(json.len());
+    depth = 0;
+    (in_str, esc) = (false, false);
+    for &b in json {
+        let skipping = depth > KEEP_JSON_DEPTH;
+        if in_str {
+            if esc {
+                esc = false;
+            } else if b == b'\\' {
+                esc = true;
+            } else if b == b'"' {
+                in_str = false;
+            }
+            if !skipping {
+                out.push(b);
+            }
+            continue;
+        }
+        match b {
+            b'"' => in_str = true,
+            b'{' | b'[' => {
+                depth += 1;
+                if depth == KEEP_JSON_DEPTH + 1 {
+                    out.extend_from_slice(b"null");
+                }
+                if depth > KEEP_JSON_DEPTH {
+                    continue;
+                }
+            }
+            b'}' | b']' => {
+                let was = depth;
+                depth = depth.saturating_sub(1);
+                if was > KEEP_JSON_DEPTH {
+                    continue;
+                }
+            }
+            _ => {}
+        }
+        if !skipping {
+            out.push(b);
+        }
+    }
+    Ok(std::borrow::Cow::Owned(out))
+}
+
+/// Decodes every `%XX`; `None` when the result is not UTF-8.
+fn percent_decode(uri: &str) -> Option<String> {
     let hex = |b: u8| (b as char).to_digit(16).map(|d| d as u8);
     let bytes = uri.as_bytes();
     let mut out = Vec::with_capacity(bytes.len());
@@ -146,5 +343,5 @@ fn percent_decode(uri: &str) -> String {
         out.push(bytes[i]);
         i += 1;
     }
-    String::from_utf8_lossy(&out).into_owned()
+    String::from_utf8(out).ok()
 }

@@ -18,6 +18,10 @@ pub enum GltfError {
     Validation(String),
     #[error("requires extension {0}, which marionette does not support")]
     UnsupportedExtension(String),
+    #[error("image {index}: {reason}")]
+    Image { index: usize, reason: String },
+    #[error("decoded data: {0}")]
+    TooLarge(String),
     #[error("buffer {index}: {reason}")]
     Buffer { index: usize, reason: String },
     #[error("accessor {index} ({usage}): {reason}")]

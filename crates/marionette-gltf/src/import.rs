@@ -14,7 +14,17 @@ use marionette_core::{
     Clip, Influences, Interpolation, JointDef, JointIndex, Mesh, MeshInstance, Model, MorphSlot,
     MorphTarget, Primitive, Skeleton, Skin, Transform,
 };
+use std::cell::{Cell, RefCell};
+use std::collections::{HashMap, HashSet};
 use std::path::Path;
+use std::rc::Rc;
+
+/// Most bytes of accessor data decoded per file (each accessor counted once, however many
+/// primitives or channels share it): 256 MiB. Checked from the JSON before allocating.
+pub const MAX_DECODED_BYTES: u64 = 256 << 20;
+/// Most bytes of accessor data handed to the model per file, counting every use of a
+/// shared accessor (each use is copied into its primitive or track): 1 GiB.
+pub const MAX_MATERIALIZED_BYTES: u64 = 1 << 30;
 
 /// Extensions that do not change geometry or motion: accepted even when required.
 const HARMLESS_EXTENSIONS: &[&str] = &[
@@ -84,15 +94,23 @@ impl GltfAsset {
     }
 }
 
-pub fn import(bytes: &[u8], base_dir: Option<&Path>) -> Result<GltfAsset, GltfError> {
+pub fn import(
+    bytes: &[u8],
+    base_dir: Option<&Path>,
+    asset_root: Option<&Path>,
+) -> Result<GltfAsset, GltfError> {
     let c = container::split(bytes)?;
     let mut warnings = Vec::new();
     let (root, skipped) = parse_json(c.json, &mut warnings)?;
-    let buffers = container::load_buffers(&root, c.bin, base_dir)?;
+    let buffers = container::load_buffers(&root, c.bin, base_dir, asset_root)?;
     Importer {
         root: &root,
         buffers: &buffers,
         warnings,
+        f32_cache: RefCell::default(),
+        u32_cache: RefCell::default(),
+        decoded: Cell::new(0),
+        materialized: Cell::new(0),
     }
     .build(skipped)
 }
@@ -100,10 +118,27 @@ pub fn import(bytes: &[u8], base_dir: Option<&Path>) -> Result<GltfAsset, GltfEr
 /// Parses the JSON, rejects unsupported required extensions and strips channels without a
 /// target node (`KHR_animation_pointer`), then lets the `gltf` crate validate indices.
 fn parse_json(json: &[u8], warnings: &mut Vec<String>) -> Result<(Root, Vec<usize>), GltfError> {
-    let mut value: serde_json::Value =
-        serde_json::from_slice(json).map_err(|e| GltfError::Json(e.to_string()))?;
+    let mut value = container::parse_value(json)?;
     if !value.is_object() {
         return Err(GltfError::Json("the top level is not an object".into()));
+    }
+    match value
+        .get("asset")
+        .and_then(|a| a.get("version"))
+        .and_then(|v| v.as_str())
+    {
+        Some(v) if v.split('.').next() == Some("2") => {}
+        Some(v) => {
+            return Err(GltfError::Validation(format!(
+                "asset.version is \"{}\": only glTF 2.x is supported",
+                v.chars().take(32).collect::<String>()
+            )))
+        }
+        None => {
+            return Err(GltfError::Validation(
+                "asset.version is missing (glTF 2.x required)".into(),
+            ))
+        }
     }
     let list = |v: &serde_json::Value, key: &str| -> Vec<String> {
         v.get(key)
@@ -167,6 +202,13 @@ struct Importer<'a> {
     root: &'a Root,
     buffers: &'a [Vec<u8>],
     warnings: Vec<String>,
+    /// Decoded accessors by index: shared accessors are decoded once.
+    f32_cache: RefCell<HashMap<usize, Rc<[f32]>>>,
+    u32_cache: RefCell<HashMap<usize, Rc<[u32]>>>,
+    /// Bytes decoded so far (against [`MAX_DECODED_BYTES`]).
+    decoded: Cell<u64>,
+    /// Bytes handed out so far, every use counted (against [`MAX_MATERIALIZED_BYTES`]).
+    materialized: Cell<u64>,
 }
 
 fn mode_number(mode: Checked<Mode>) -> u32 {
@@ -186,6 +228,51 @@ fn vec3s(flat: &[f32]) -> Vec<Vec3> {
 }
 
 impl Importer<'_> {
+    /// Counts `bytes` more handed to the model; refuses past [`MAX_MATERIALIZED_BYTES`].
+    fn charge_use(&self, bytes: u64, what: &str) -> Result<(), GltfError> {
+        let total = self.materialized.get().saturating_add(bytes);
+        if total > MAX_MATERIALIZED_BYTES {
+            return Err(GltfError::TooLarge(format!(
+                "{what} would bring the data built from accessors to {total} bytes, over the limit of {MAX_MATERIALIZED_BYTES} (shared accessors count once per use)"
+            )));
+        }
+        self.materialized.set(total);
+        Ok(())
+    }
+
+    /// Checks an accessor, charges its size, then decodes it (or reuses the cached decode).
+    fn cached<T: Copy>(
+        &self,
+        index: usize,
+        expect: &Expect,
+        cache: &RefCell<HashMap<usize, Rc<[T]>>>,
+        read: impl FnOnce() -> Result<accessor::Data<T>, GltfError>,
+    ) -> Result<accessor::Data<T>, GltfError> {
+        let (count, dims) = accessor::check(self.root, index, expect)?;
+        let bytes = (count as u64) * (dims as u64) * 4;
+        self.charge_use(bytes, &format!("accessor {index} ({})", expect.usage))?;
+        if let Some(values) = cache.borrow().get(&index) {
+            return Ok(accessor::Data {
+                values: values.clone(),
+                count,
+            });
+        }
+        let total = self.decoded.get().saturating_add(bytes);
+        if total > MAX_DECODED_BYTES {
+            return Err(GltfError::Accessor {
+                index,
+                usage: expect.usage.to_string(),
+                reason: format!(
+                    "{count} elements decode to {bytes} bytes, bringing the file's decoded accessors to {total}, over the limit of {MAX_DECODED_BYTES}"
+                ),
+            });
+        }
+        self.decoded.set(total);
+        let data = read()?;
+        cache.borrow_mut().insert(index, data.values.clone());
+        Ok(data)
+    }
+
     fn f32s(
         &self,
         index: usize,
@@ -193,16 +280,20 @@ impl Importer<'_> {
         types: &[Type],
         comps: &[(ComponentType, bool)],
     ) -> Result<accessor::Data<f32>, GltfError> {
-        accessor::read_f32(
-            self.root,
-            self.buffers,
-            index,
-            &Expect {
-                usage,
-                types,
-                components: comps,
-            },
-        )
+        let expect = Expect {
+            usage,
+            types,
+            components: comps,
+        };
+        self.cached(index, &expect, &self.f32_cache, || {
+            accessor::read_f32(self.root, self.buffers, index, &expect)
+        })
+    }
+
+    fn u32s(&self, index: usize, expect: &Expect) -> Result<accessor::Data<u32>, GltfError> {
+        self.cached(index, expect, &self.u32_cache, || {
+            accessor::read_u32(self.root, self.buffers, index, expect)
+        })
     }
 
     fn build(mut self, skipped: Vec<usize>) -> Result<GltfAsset, GltfError> {
@@ -455,6 +546,9 @@ impl Importer<'_> {
             return Err(bad("translation, rotation or scale has a non-finite value"));
         }
         let len = q.length();
+        if !len.is_finite() || !(q / len).is_finite() {
+            return Err(bad("rotation is too large to normalize (its length overflows)"));
+        }
         if len < 1e-12 {
             return Err(bad("rotation has zero length"));
         }
@@ -551,9 +645,7 @@ impl Importer<'_> {
         };
         let indices = match prim.indices.map(|i| i.value()) {
             Some(i) => {
-                let d = accessor::read_u32(
-                    self.root,
-                    self.buffers,
+                let d = self.u32s(
                     i,
                     &Expect {
                         usage: &usage("indices"),
@@ -564,7 +656,7 @@ impl Importer<'_> {
                 if let Some((k, &v)) = d.values.iter().enumerate().find(|(_, &v)| v as usize >= n) {
                     return Err(bad(format!("index {k} is {v}, past the {n} vertices")));
                 }
-                Some(d.values)
+                Some(d.values.to_vec())
             }
             None => None,
         };
@@ -575,6 +667,10 @@ impl Importer<'_> {
         }
         let influences = if sets > 0 {
             let per_vertex = 4 * sets as usize;
+            self.charge_use(
+                (n as u64) * (per_vertex as u64) * 6,
+                &format!("mesh {m} primitive {p} skin influences"),
+            )?;
             let mut joints = vec![0u16; n * per_vertex];
             let mut weights = vec![0f32; n * per_vertex];
             for s in 0..sets {
@@ -584,9 +680,7 @@ impl Importer<'_> {
                         "JOINTS_{s} and WEIGHTS_{s} must come together"
                     )));
                 };
-                let j = accessor::read_u32(
-                    self.root,
-                    self.buffers,
+                let j = self.u32s(
                     ji,
                     &Expect {
                         usage: &usage(&format!("JOINTS_{s}")),
@@ -676,8 +770,14 @@ impl Importer<'_> {
         let json = &self.root.skins[s];
         let bad = |reason: String| GltfError::Skin { skin: s, reason };
         let mut joints = Vec::with_capacity(json.joints.len());
+        let mut seen = HashMap::new();
         for (k, j) in json.joints.iter().enumerate() {
             let node = j.value();
+            if let Some(first) = seen.insert(node, k) {
+                return Err(bad(format!(
+                    "joints {first} and {k} are both node {node} (a skin lists each joint once)"
+                )));
+            }
             let joint = *node_to_joint
                 .get(node)
                 .ok_or_else(|| bad(format!("joint {k} is node {node}, which does not exist")))?;
@@ -728,6 +828,7 @@ impl Importer<'_> {
         let json = &self.root.animations[a];
         let (mut translations, mut rotations, mut scales, mut weights) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut targets: HashSet<(usize, u8)> = HashSet::new();
         for (c, channel) in json.channels.iter().enumerate() {
             let bad = |reason: String| GltfError::Channel {
                 animation: a,
@@ -748,6 +849,17 @@ impl Importer<'_> {
             let Checked::Valid(path) = channel.target.path else {
                 return Err(bad("has an invalid target path".into()));
             };
+            let (path_id, path_name) = match path {
+                Property::Translation => (0u8, "translation"),
+                Property::Rotation => (1, "rotation"),
+                Property::Scale => (2, "scale"),
+                Property::MorphTargetWeights => (3, "weights"),
+            };
+            if !targets.insert((node, path_id)) {
+                return Err(bad(format!(
+                    "targets node {node} {path_name} again (an animation may target each node and path once)"
+                )));
+            }
             let interpolation = match sampler.interpolation {
                 Checked::Valid(JsonInterpolation::Step) => Interpolation::Step,
                 Checked::Valid(JsonInterpolation::CubicSpline) => Interpolation::CubicSpline,
@@ -808,8 +920,11 @@ impl Importer<'_> {
                 animation: a,
                 source,
             };
-            let times = input.values;
+            let times = input.values.to_vec();
             let v = &output.values;
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(bad(format!("output value {i} is not finite")));
+            }
             match path {
                 Property::Translation => translations.push(
                     Track::new(&label, joint, interpolation, times, vec3s(v), 1)
@@ -821,6 +936,18 @@ impl Importer<'_> {
                 ),
                 Property::Rotation => {
                     let quats: Vec<Quat> = v.chunks_exact(4).map(Quat::from_slice).collect();
+                    for (i, q) in quats.iter().enumerate() {
+                        if per_key == 3 && i % 3 != 1 {
+                            continue;
+                        }
+                        let len = q.length();
+                        if !(len.is_finite() && len > 1e-12 && (*q / len).is_finite()) {
+                            return Err(bad(format!(
+                                "rotation key {} has length {len}: it cannot be normalized",
+                                i / per_key
+                            )));
+                        }
+                    }
                     let worst = quats
                         .iter()
                         .enumerate()
@@ -838,7 +965,7 @@ impl Importer<'_> {
                 Property::MorphTargetWeights => {
                     let slot = slot_of_node[node].unwrap_or(0) as u32;
                     weights.push(
-                        Track::new(&label, slot, interpolation, times, v.clone(), width)
+                        Track::new(&label, slot, interpolation, times, v.to_vec(), width)
                             .map_err(clip_err)?,
                     )
                 }

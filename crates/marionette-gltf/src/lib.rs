@@ -17,23 +17,54 @@ mod error;
 mod import;
 pub mod material;
 
+pub use container::{MAX_EXTERNAL_IMAGE_BYTES, MAX_JSON_DEPTH};
 pub use error::GltfError;
+pub use import::{MAX_DECODED_BYTES, MAX_MATERIALIZED_BYTES};
 pub use import::{ClipSource, GltfAsset};
-pub use material::{load_materials, EncodedImage, Materials, PrimitiveMaterial};
+pub use material::{
+    image_dimensions, load_materials, load_materials_with_root, EncodedImage, Materials,
+    PrimitiveMaterial, MAX_IMAGE_PIXELS, MAX_IMAGE_SIDE,
+};
 
 use std::path::Path;
 
-/// Loads a `.glb` or `.gltf` file; external buffers resolve relative to its folder.
+/// Loads a `.glb` or `.gltf` file; external buffers resolve relative to its folder and must
+/// be regular files inside it (see `docs/ROBUSTNESS.md`).
 pub fn load(path: impl AsRef<Path>) -> Result<GltfAsset, GltfError> {
+    load_with_root(path, None)
+}
+
+/// Like [`load`], with the folder external files must lie in (`None`: the file's folder).
+pub fn load_with_root(
+    path: impl AsRef<Path>,
+    asset_root: Option<&Path>,
+) -> Result<GltfAsset, GltfError> {
     let path = path.as_ref();
     let bytes = std::fs::read(path).map_err(|source| GltfError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    load_slice(&bytes, path.parent())
+    let base = path.parent().map(|p| {
+        if p.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            p
+        }
+    });
+    load_slice_with_root(&bytes, base, asset_root)
 }
 
-/// Loads glTF from memory; `base_dir` resolves external buffer URIs (none if `None`).
+/// Loads glTF from memory; `base_dir` resolves external buffer URIs (none if `None`), which
+/// must name regular files inside `base_dir`.
 pub fn load_slice(bytes: &[u8], base_dir: Option<&Path>) -> Result<GltfAsset, GltfError> {
-    import::import(bytes, base_dir)
+    load_slice_with_root(bytes, base_dir, None)
+}
+
+/// Like [`load_slice`], with the folder external files must lie in (`None`: `base_dir`).
+pub fn load_slice_with_root(
+    bytes: &[u8],
+    base_dir: Option<&Path>,
+    asset_root: Option<&Path>,
+) -> Result<GltfAsset, GltfError> {
+    import::import(bytes, base_dir, asset_root)
 }
