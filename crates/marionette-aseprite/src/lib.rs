@@ -64,6 +64,12 @@ pub enum AsepriteError {
         declared: String,
         tried: Vec<PathBuf>,
     },
+    #[error("{path}: meta.image '{declared}' refused: {reason}")]
+    ImageRefused {
+        path: PathBuf,
+        declared: String,
+        reason: String,
+    },
     #[error("{path}: no meta.image and no meta.size: the atlas size is unknown")]
     NoImageSize { path: PathBuf },
     #[error("{image}: not a PNG file ({reason})")]
@@ -218,20 +224,33 @@ struct JFile {
 
 /// Reads an Aseprite JSON file and its image's size.
 pub fn load(path: &Path) -> Result<AsepriteSheet, AsepriteError> {
+    load_with_root(path, None)
+}
+
+/// Like [`load`], with the folder the image must lie in (`None`: the JSON's folder).
+/// `meta.image` must be a relative path without `..` naming a regular file that, with
+/// symlinks resolved, lies inside that folder; only its 24-byte PNG header is read.
+pub fn load_with_root(path: &Path, asset_root: Option<&Path>) -> Result<AsepriteSheet, AsepriteError> {
     let text = std::fs::read_to_string(path).map_err(|source| AsepriteError::Io {
         path: path.to_path_buf(),
         source,
     })?;
     let file = parse_json(&text, path)?;
-    let dir = path.parent().unwrap_or_else(|| Path::new(""));
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
     let mut warnings = Vec::new();
     let (image_path, size) = match &file.meta.image {
         Some(declared) => {
+            let refused = |reason: String| AsepriteError::ImageRefused {
+                path: path.to_path_buf(),
+                declared: declared.clone(),
+                reason,
+            };
+            check_relative(declared).map_err(|r| refused(r.to_string()))?;
             let image = resolve_image(path, dir, declared, &mut warnings)?;
-            let bytes = std::fs::read(&image).map_err(|source| AsepriteError::Io {
-                path: image.clone(),
-                source,
-            })?;
+            let bytes = read_header(&image, asset_root.unwrap_or(dir)).map_err(refused)?;
             let png = png_size(&bytes).map_err(|reason| AsepriteError::NotPng {
                 image: image.clone(),
                 reason,
@@ -289,6 +308,63 @@ fn parse_json(text: &str, path: &Path) -> Result<JFile, AsepriteError> {
     })
 }
 
+/// A declared image path must be relative, with no `..`, scheme, backslash or NUL.
+fn check_relative(declared: &str) -> Result<(), &'static str> {
+    let p = Path::new(declared);
+    if p.is_absolute() || declared.starts_with('/') {
+        return Err("absolute paths are not allowed");
+    }
+    if declared.contains('\\') || declared.contains('\0') {
+        return Err("backslashes and NUL are not allowed");
+    }
+    if declared.contains("://") || declared.starts_with("file:") {
+        return Err("URIs are not allowed (only a path relative to the JSON)");
+    }
+    if p.components()
+        .any(|c| !matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir))
+    {
+        return Err("'..' is not allowed (the image must be inside the JSON's folder)");
+    }
+    Ok(())
+}
+
+/// The first 24 bytes (the PNG signature and IHDR) of `image`, if it is a regular file
+/// inside `root` once symlinks are resolved.
+fn read_header(image: &Path, root: &Path) -> Result<Vec<u8>, String> {
+    use std::io::Read;
+    let canonical = image
+        .canonicalize()
+        .map_err(|e| format!("{}: {e}", image.display()))?;
+    let root = root
+        .canonicalize()
+        .map_err(|e| format!("{}: {e}", root.display()))?;
+    if !canonical.starts_with(&root) {
+        return Err(format!(
+            "{} resolves to {}, outside {} (symlink?)",
+            image.display(),
+            canonical.display(),
+            root.display()
+        ));
+    }
+    // Checked before opening: opening a FIFO would block.
+    let meta = std::fs::metadata(&canonical).map_err(|e| format!("{}: {e}", image.display()))?;
+    if !meta.is_file() {
+        return Err(format!(
+            "{} is not a regular file (device, FIFO or folder)",
+            image.display()
+        ));
+    }
+    let file = std::fs::File::open(&canonical).map_err(|e| format!("{}: {e}", image.display()))?;
+    if !file.metadata().is_ok_and(|m| m.is_file()) {
+        return Err(format!("{} is not a regular file", image.display()));
+    }
+    let mut head = Vec::with_capacity(24);
+    file.take(24)
+        .read_to_end(&mut head)
+        .map_err(|e| format!("{}: {e}", image.display()))?;
+    Ok(head)
+}
+
 fn resolve_image(
     json: &Path,
     dir: &Path,
@@ -296,13 +372,14 @@ fn resolve_image(
     warnings: &mut Vec<String>,
 ) -> Result<PathBuf, AsepriteError> {
     let direct = dir.join(declared);
-    if direct.is_file() {
+    // `exists`, not `is_file`: a device or FIFO is then refused by name, not "not found".
+    if direct.exists() {
         return Ok(direct);
     }
     let mut tried = vec![direct];
     if let Some(name) = Path::new(declared).file_name() {
         let beside = dir.join(name);
-        if beside.is_file() {
+        if beside.exists() {
             warnings.push(format!(
                 "meta.image '{declared}' is not relative to the JSON; using {} (same file name, beside the JSON)",
                 beside.display()

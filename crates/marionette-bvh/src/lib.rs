@@ -166,7 +166,14 @@ pub enum BvhError {
     NoJoints { line: usize },
     #[error("line {line}: Frames count '{token}' is not a whole number")]
     BadFrameCount { line: usize, token: String },
-    #[error("line {line}: Frame Time {value} s must be positive and finite")]
+    #[error("line {line}: Frames declares {declared} frames of {channels} channels, but the file has only {remaining} bytes (each value takes at least 2; at most 16777216 frames)")]
+    TooManyFrames {
+        line: usize,
+        declared: usize,
+        channels: usize,
+        remaining: u64,
+    },
+    #[error("line {line}: Frame Time {value} s must be finite and between 1e-6 and 3600 s")]
     BadFrameTime { line: usize, value: f64 },
     #[error(
         "line {line}: frame {frame} has {got} values, but the hierarchy declares {expected} channels"
@@ -351,6 +358,14 @@ fn open_joint(
     });
     Ok(())
 }
+
+/// Most frames a file may declare: 2^24 (77 hours at 60 Hz; frame indices stay exact as
+/// `f32`).
+pub const MAX_FRAMES: usize = 1 << 24;
+/// Shortest frame time accepted: 1 µs (1 MHz).
+pub const MIN_FRAME_TIME_SECS: f64 = 1e-6;
+/// Longest frame time accepted: one hour.
+pub const MAX_FRAME_TIME_SECS: f64 = 3600.0;
 
 /// Parses BVH bytes (must be UTF-8; the error names the first bad line).
 pub fn parse_bytes(bytes: &[u8]) -> Result<Bvh, BvhError> {
@@ -561,7 +576,9 @@ pub fn parse(text: &str) -> Result<Bvh, BvhError> {
     lx.expect("Frame")?;
     lx.expect("Time:")?;
     let frame_time_secs = lx.number("Frame Time")?;
-    if frame_time_secs <= 0.0 {
+    if !(frame_time_secs.is_finite()
+        && (MIN_FRAME_TIME_SECS..=MAX_FRAME_TIME_SECS).contains(&frame_time_secs))
+    {
         return Err(BvhError::BadFrameTime {
             line: lx.line,
             value: frame_time_secs,
@@ -572,6 +589,19 @@ pub fn parse(text: &str) -> Result<Bvh, BvhError> {
             line: lx.line,
             expected: "the end of the Frame Time line".into(),
             found: extra.to_string(),
+        });
+    }
+    // Every value takes at least two bytes of text (a digit and a separator): a header
+    // that claims more values than the rest of the file can hold is refused before anything
+    // is allocated, and so is one past MAX_FRAMES (which zero-channel files could claim).
+    let remaining = text.len() as u128;
+    let values = frame_count as u128 * channel_count as u128;
+    if frame_count > MAX_FRAMES || values * 2 > remaining + 1 {
+        return Err(BvhError::TooManyFrames {
+            line: lx.line,
+            declared: frame_count,
+            channels: channel_count,
+            remaining: remaining as u64,
         });
     }
     // Reserve for at most ~64 Mi values up front: a lying header must not allocate.

@@ -163,11 +163,26 @@ pub struct FrameTag {
     pub direction: Direction,
 }
 
+/// Widest or tallest atlas or frame a sheet may declare (pixels).
+pub const MAX_SPRITE_SIDE: u32 = 16_384;
+/// Most pixels an atlas or frame may have: 64 Mi (256 MiB as RGBA8).
+pub const MAX_SPRITE_PIXELS: u64 = 1 << 26;
+
+/// `w x h` within [`MAX_SPRITE_SIDE`] and [`MAX_SPRITE_PIXELS`] (so `w * h` never wraps).
+fn size_ok((w, h): (u32, u32)) -> bool {
+    w <= MAX_SPRITE_SIDE
+        && h <= MAX_SPRITE_SIDE
+        && w.checked_mul(h)
+            .is_some_and(|p| u64::from(p) <= MAX_SPRITE_PIXELS)
+}
+
 /// Why a sheet, clip or query was rejected. Frames and tags are named by index and name.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SpriteError {
     #[error("the sheet has no frames")]
     NoFrames,
+    #[error("{what} {w}x{h} px is too large (limit {MAX_SPRITE_SIDE} px a side, {MAX_SPRITE_PIXELS} pixels)")]
+    TooLarge { what: String, w: u32, h: u32 },
     #[error("image size {w}x{h} px is empty")]
     EmptyImage { w: u32, h: u32 },
     #[error("frame {index} ('{name}'): rect x={x} y={y} w={w} h={h} lies outside the {image_w}x{image_h} px image")]
@@ -254,7 +269,21 @@ impl SpriteSheet {
         if frames.is_empty() {
             return Err(SpriteError::NoFrames);
         }
+        if !size_ok(image_size) {
+            return Err(SpriteError::TooLarge {
+                what: "image".into(),
+                w: image_size.0,
+                h: image_size.1,
+            });
+        }
         for (index, f) in frames.iter().enumerate() {
+            if !size_ok(f.source_size) {
+                return Err(SpriteError::TooLarge {
+                    what: format!("frame {index} ('{}') source size", f.name),
+                    w: f.source_size.0,
+                    h: f.source_size.1,
+                });
+            }
             let r = f.rect;
             if r.w == 0 || r.h == 0 {
                 return Err(SpriteError::EmptyFrame {

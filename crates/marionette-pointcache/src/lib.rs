@@ -53,6 +53,14 @@ pub enum PointCacheError {
         expected: u64,
         got: u64,
     },
+    #[error("{format}: header declares {frames} frames x {vertices} vertices, more than the limit of {limit} positions (the file is {got} bytes)")]
+    TooLarge {
+        format: &'static str,
+        frames: u64,
+        vertices: u64,
+        limit: u64,
+        got: u64,
+    },
     #[error("PC2: bad signature {found:?} (expected \"POINTCACHE2\\0\")")]
     BadMagic { found: String },
     #[error("PC2: unsupported version {0} (expected 1)")]
@@ -168,12 +176,13 @@ pub fn read_mdd(b: &[u8]) -> Result<Mdd, PointCacheError> {
         });
     }
     let frame_bytes = vertices * 12;
+    // Both counts are < 2^31, so the product fits a u64; the byte size may not: check first.
     if frames * vertices > MAX_POSITIONS {
-        return Err(PointCacheError::SizeMismatch {
+        return Err(PointCacheError::TooLarge {
             format: F,
             frames,
             vertices,
-            expected: times_end + frames * frame_bytes,
+            limit: MAX_POSITIONS,
             got,
         });
     }
@@ -308,9 +317,18 @@ pub fn read_pc2(b: &[u8]) -> Result<Pc2, PointCacheError> {
             positive: true,
         });
     }
+    if samples * vertices > MAX_POSITIONS {
+        return Err(PointCacheError::TooLarge {
+            format: F,
+            frames: samples,
+            vertices,
+            limit: MAX_POSITIONS,
+            got,
+        });
+    }
     let expected = PC2_HEADER_BYTES as u64 + samples * vertices * 12;
-    if samples * vertices > MAX_POSITIONS || got != expected {
-        if got < expected && samples * vertices <= MAX_POSITIONS {
+    if got != expected {
+        if got < expected {
             return Err(PointCacheError::Truncated {
                 format: F,
                 what: "positions",

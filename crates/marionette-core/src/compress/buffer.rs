@@ -180,6 +180,10 @@ fn invalid(what: impl Into<String>, reason: impl Into<String>) -> FormatError {
     }
 }
 
+/// Most grid samples a clip may have: 2^24, so every sample index is exact as `f32`
+/// (77 hours at 60 Hz).
+pub const MAX_SAMPLES: u32 = 1 << 24;
+
 /// Keys a track with `stride` needs on a grid of `samples` samples.
 #[must_use]
 pub(crate) fn keys_for_stride(samples: u32, stride: u32) -> u32 {
@@ -239,6 +243,12 @@ impl CompressedClip {
         }
         if sample_count == 0 {
             return Err(invalid("sample count", "0"));
+        }
+        if sample_count > MAX_SAMPLES {
+            return Err(invalid(
+                "sample count",
+                format!("{sample_count} (limit {MAX_SAMPLES}: sample indices must stay exact as f32)"),
+            ));
         }
         if joint_count > MAX_JOINTS {
             return Err(invalid(

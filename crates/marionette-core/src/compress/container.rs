@@ -463,6 +463,25 @@ impl CompressedAsset {
     fn decode(&self) -> Result<Clip, Box<dyn std::error::Error>> {
         let c = &self.clip;
         let n = c.sample_count() as usize;
+        // What decoding allocates, before allocating it: one time per sample, one transform
+        // per sample of each animated track, `width` floats per sample of each weight track.
+        let per_sample = 4u64
+            + c.tracks()
+                .iter()
+                .filter(|t| t.format != TrackFormat::Constant)
+                .count() as u64
+                * std::mem::size_of::<Transform>() as u64
+            + c.weight_tracks()
+                .iter()
+                .map(|w| u64::from(w.width) * 4)
+                .sum::<u64>();
+        let total = per_sample.saturating_mul(n as u64);
+        if total > MAX_DECODED_BYTES {
+            return Err(format!(
+                "{n} samples would decode to {total} bytes, over the limit of {MAX_DECODED_BYTES}"
+            )
+            .into());
+        }
         let rate = c.sample_rate_hz();
         let times: Vec<f32> = (0..n)
             .map(|i| {
@@ -594,6 +613,9 @@ impl CompressedAsset {
         self.to_bytes().len()
     }
 }
+
+/// Most bytes [`CompressedAsset::decode_clip`] may allocate for the decoded clip: 1 GiB.
+pub const MAX_DECODED_BYTES: u64 = 1 << 30;
 
 fn put_u32(out: &mut Vec<u8>, v: u32) {
     out.extend_from_slice(&v.to_le_bytes());
