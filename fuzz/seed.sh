@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Seeds fuzz/corpus/<target>/ from the bundled assets (run from the repository root).
+# The .mcc seed is made by `marionette compress` (needs the release binary built).
+set -euo pipefail
+c=fuzz/corpus
+mkdir -p $c/gltf $c/bvh $c/aseprite $c/mdd $c/pc2 $c/mcc
+cp assets/gltf/*.glb assets/gltf/*.gltf $c/gltf/
+find assets/gltf -mindepth 2 -name '*.gltf' -exec cp {} $c/gltf/ \;
+# Keep BVH seeds small: the head of each file with a short MOTION block.
+for f in assets/bvh/*.bvh; do
+  awk '/^Frames:/{print "Frames: 3"; next} {print} /^Frame Time/{n=1; next} n{if(++k>=3) exit}' "$f" > "$c/bvh/$(basename "$f")"
+done
+cp assets/sprites/*.json $c/aseprite/
+head -c 4096 assets/pointcache/cloth.mdd > $c/mdd/cloth_head.mdd
+printf 'POINTCACHE2\0\1\0\0\0\2\0\0\0\0\0\0\0\0\0\200\77\1\0\0\0%024d' 0 > $c/pc2/tiny.pc2
+bin=${MARIONETTE_BIN:-target/release/marionette}
+for f in assets/bvh/131_03.bvh; do
+  "$bin" compress "$c/bvh/$(basename "$f")" --out "$c/mcc/$(basename "$f" .bvh).mcc" >/dev/null
+done
