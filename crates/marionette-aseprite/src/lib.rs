@@ -230,7 +230,10 @@ pub fn load(path: &Path) -> Result<AsepriteSheet, AsepriteError> {
 /// Like [`load`], with the folder the image must lie in (`None`: the JSON's folder).
 /// `meta.image` must be a relative path without `..` naming a regular file that, with
 /// symlinks resolved, lies inside that folder; only its 24-byte PNG header is read.
-pub fn load_with_root(path: &Path, asset_root: Option<&Path>) -> Result<AsepriteSheet, AsepriteError> {
+pub fn load_with_root(
+    path: &Path,
+    asset_root: Option<&Path>,
+) -> Result<AsepriteSheet, AsepriteError> {
     let text = std::fs::read_to_string(path).map_err(|source| AsepriteError::Io {
         path: path.to_path_buf(),
         source,
@@ -320,9 +323,12 @@ fn check_relative(declared: &str) -> Result<(), &'static str> {
     if declared.contains("://") || declared.starts_with("file:") {
         return Err("URIs are not allowed (only a path relative to the JSON)");
     }
-    if p.components()
-        .any(|c| !matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir))
-    {
+    if p.components().any(|c| {
+        !matches!(
+            c,
+            std::path::Component::Normal(_) | std::path::Component::CurDir
+        )
+    }) {
         return Err("'..' is not allowed (the image must be inside the JSON's folder)");
     }
     Ok(())

@@ -17,7 +17,8 @@ struct Dirs {
 }
 
 fn dirs(name: &str) -> Dirs {
-    let root = std::env::temp_dir().join(format!("marionette-hostile-{}-{name}", std::process::id()));
+    let root =
+        std::env::temp_dir().join(format!("marionette-hostile-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     let asset = root.join("asset");
     let outside = root.join("outside");
@@ -38,13 +39,23 @@ fn refused(args: &[&str], needles: &[&str]) {
     let start = Instant::now();
     let (code, out, err) = run(args);
     let took = start.elapsed();
-    assert_eq!(code, 1, "{args:?}: exit {code}\nstdout: {out}\nstderr: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: stderr is not one line: {err}");
+    assert_eq!(
+        code, 1,
+        "{args:?}: exit {code}\nstdout: {out}\nstderr: {err}"
+    );
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "{args:?}: stderr is not one line: {err}"
+    );
     assert!(err.starts_with("error: "), "{err}");
     for n in needles {
         assert!(err.contains(n), "{args:?}: stderr lacks '{n}': {err}");
     }
-    assert!(!out.contains(SECRET) && !err.contains(SECRET), "{args:?}: secret leaked");
+    assert!(
+        !out.contains(SECRET) && !err.contains(SECRET),
+        "{args:?}: secret leaked"
+    );
     assert!(took < Duration::from_secs(20), "{args:?} took {took:?}");
 }
 
@@ -56,7 +67,9 @@ fn b64(bytes: &[u8]) -> String {
     const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut out = String::new();
     for c in bytes.chunks(3) {
-        let n = (c[0] as u32) << 16 | (*c.get(1).unwrap_or(&0) as u32) << 8 | *c.get(2).unwrap_or(&0) as u32;
+        let n = (c[0] as u32) << 16
+            | (*c.get(1).unwrap_or(&0) as u32) << 8
+            | *c.get(2).unwrap_or(&0) as u32;
         for i in 0..4 {
             if i <= c.len() {
                 out.push(A[(n >> (18 - 6 * i) & 63) as usize] as char);
@@ -105,7 +118,11 @@ fn gltf_external_buffers_outside_the_folder_are_refused() {
         std::os::unix::fs::symlink(&secret, d.asset.join("link.bin")).unwrap();
         std::os::unix::fs::symlink("/dev/zero", d.asset.join("zero.bin")).unwrap();
         let fifo = d.asset.join("fifo.bin");
-        assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+        assert!(std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success());
     }
     let cases: Vec<(String, &str)> = vec![
         (s(&secret).to_string(), "absolute"),
@@ -126,7 +143,10 @@ fn gltf_external_buffers_outside_the_folder_are_refused() {
     // A regular file inside the folder that is shorter than byteLength.
     std::fs::write(d.asset.join("short.bin"), [0u8; 8]).unwrap();
     let f = write_json(&d.asset, "short.gltf", &triangle("short.bin"));
-    refused(&["info", s(&f)], &["buffer 0", "declares 36 bytes but the file has 8"]);
+    refused(
+        &["info", s(&f)],
+        &["buffer 0", "declares 36 bytes but the file has 8"],
+    );
     // The same file, long enough: loads (only 36 bytes are read).
     std::fs::write(d.asset.join("ok.bin"), vec![0u8; 1 << 20]).unwrap();
     let f = write_json(&d.asset, "ok.gltf", &triangle("ok.bin"));
@@ -154,7 +174,9 @@ fn gltf_sizes_are_checked_before_allocating() {
     // 8,000 copies would be 9.6 GB: refused.
     let mut v = triangle(&triangle_data_uri());
     v["accessors"][0] = sparse(100_000);
-    let prims: Vec<Value> = (0..8000).map(|_| json!({"attributes": {"POSITION": 0}})).collect();
+    let prims: Vec<Value> = (0..8000)
+        .map(|_| json!({"attributes": {"POSITION": 0}}))
+        .collect();
     v["meshes"][0]["primitives"] = Value::Array(prims.clone());
     let f = write_json(&d.asset, "shared.gltf", &v);
     refused(&["info", s(&f)], &["over the limit"]);
@@ -200,7 +222,10 @@ fn animated(rotation_key: [f32; 4]) -> Value {
 fn gltf_invalid_values_are_refused() {
     let d = dirs("gltf-values");
     let f = write_json(&d.asset, "quat_key.gltf", &animated([1e38, 1e38, 0.0, 0.0]));
-    refused(&["info", s(&f)], &["animation 0 channel 0", "cannot be normalized"]);
+    refused(
+        &["info", s(&f)],
+        &["animation 0 channel 0", "cannot be normalized"],
+    );
     let f = write_json(&d.asset, "zero_key.gltf", &animated([0.0; 4]));
     refused(&["info", s(&f)], &["animation 0 channel 0"]);
 
@@ -209,7 +234,10 @@ fn gltf_invalid_values_are_refused() {
     let f = write_json(&d.asset, "quat_node.gltf", &v);
     refused(&["info", s(&f)], &["node 1", "rotation"]);
 
-    for (path, value) in [("translation", json!([1e39, 0, 0])), ("scale", json!([1, -1e39, 1]))] {
+    for (path, value) in [
+        ("translation", json!([1e39, 0, 0])),
+        ("scale", json!([1, -1e39, 1])),
+    ] {
         let mut v = animated([0.0, 0.0, 0.0, 1.0]);
         v["nodes"][1][path] = value;
         let f = write_json(&d.asset, "big_node.gltf", &v);
@@ -220,12 +248,18 @@ fn gltf_invalid_values_are_refused() {
     let ch = v["animations"][0]["channels"][0].clone();
     v["animations"][0]["channels"] = json!([ch.clone(), ch]);
     let f = write_json(&d.asset, "dup_channel.gltf", &v);
-    refused(&["info", s(&f)], &["animation 0 channel 1", "node 0 rotation again"]);
+    refused(
+        &["info", s(&f)],
+        &["animation 0 channel 1", "node 0 rotation again"],
+    );
 
     let mut v = animated([0.0, 0.0, 0.0, 1.0]);
     v["skins"] = json!([{"joints": [0, 1, 0]}]);
     let f = write_json(&d.asset, "dup_joint.gltf", &v);
-    refused(&["info", s(&f)], &["skin 0", "joints 0 and 2 are both node 0"]);
+    refused(
+        &["info", s(&f)],
+        &["skin 0", "joints 0 and 2 are both node 0"],
+    );
 
     let mut v = animated([0.0, 0.0, 0.0, 1.0]);
     v["asset"]["version"] = json!("1.0");
@@ -263,12 +297,20 @@ fn bvh_frame_counts_and_times() {
     let d = dirs("bvh");
     for frames in ["2000000000", "18446744073709551615"] {
         let p = d.asset.join("frames.bvh");
-        std::fs::write(&p, format!("{ZERO_CHANNELS}Frames: {frames}\nFrame Time: 0.033\n")).unwrap();
+        std::fs::write(
+            &p,
+            format!("{ZERO_CHANNELS}Frames: {frames}\nFrame Time: 0.033\n"),
+        )
+        .unwrap();
         refused(&["info", s(&p)], &["line 13", "Frames declares"]);
     }
     let one = "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 1 Zrotation\n  End Site\n  {\n    OFFSET 0 1 0\n  }\n}\nMOTION\n";
     let p = d.asset.join("lying.bvh");
-    std::fs::write(&p, format!("{one}Frames: 100000000\nFrame Time: 0.033\n0\n")).unwrap();
+    std::fs::write(
+        &p,
+        format!("{one}Frames: 100000000\nFrame Time: 0.033\n0\n"),
+    )
+    .unwrap();
     refused(&["info", s(&p)], &["Frames declares 100000000"]);
     for t in ["1e-300", "0", "-1", "nan", "inf", "1e300"] {
         let p = d.asset.join("time.bvh");
@@ -296,7 +338,10 @@ fn mcc_sample_count_with_valid_checksums() {
     let (code, _, err) = run(&["compress", s(&bvh), "--out", s(&mcc)]);
     assert_eq!(code, 0, "{err}");
     let mut b = std::fs::read(&mcc).unwrap();
-    let at = b.windows(4).position(|w| w == b"MRNC").expect("clip buffer");
+    let at = b
+        .windows(4)
+        .position(|w| w == b"MRNC")
+        .expect("clip buffer");
     b[at + 24..at + 28].copy_from_slice(&u32::MAX.to_le_bytes());
     let c = fnv(&b[at + 16..]);
     b[at + 12..at + 16].copy_from_slice(&c.to_le_bytes());
@@ -318,7 +363,10 @@ fn pc2_size_overflow_is_a_sane_message() {
     b.extend_from_slice(&i32::MAX.to_le_bytes());
     let p = d.asset.join("wrap.pc2");
     std::fs::write(&p, &b).unwrap();
-    refused(&["info", s(&p)], &["PC2", "2147483647 frames x 2147483647 vertices", "limit"]);
+    refused(
+        &["info", s(&p)],
+        &["PC2", "2147483647 frames x 2147483647 vertices", "limit"],
+    );
     let (_, _, err) = run(&["info", s(&p)]);
     assert!(!err.contains("18446744"), "{err}");
     // MDD, same counts.
@@ -353,14 +401,21 @@ fn png_header(w: u32, h: u32) -> Vec<u8> {
 fn aseprite_sheets() {
     let d = dirs("aseprite");
     let f = write_json(&d.asset, "big.json", &sheet(None, (65536, 65536)));
-    refused(&["info", s(&f)], &["source size", "65536x65536", "too large"]);
+    refused(
+        &["info", s(&f)],
+        &["source size", "65536x65536", "too large"],
+    );
 
     let secret = d.outside.join("secret.bin");
     #[cfg(unix)]
     {
         std::os::unix::fs::symlink(&secret, d.asset.join("link.png")).unwrap();
         let fifo = d.asset.join("fifo.png");
-        assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+        assert!(std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success());
     }
     for (image, why) in [
         (s(&secret), "absolute"),

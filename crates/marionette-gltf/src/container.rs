@@ -171,8 +171,8 @@ pub fn read_external(
             return Err(refuse("URI schemes other than data: are not allowed (only relative paths inside the asset's folder)"));
         }
     }
-    let decoded = percent_decode(uri)
-        .ok_or_else(|| refuse("the percent-decoded path is not UTF-8"))?;
+    let decoded =
+        percent_decode(uri).ok_or_else(|| refuse("the percent-decoded path is not UTF-8"))?;
     if decoded.contains('\\') || decoded.contains('\0') {
         return Err(refuse("backslashes and NUL are not allowed in paths"));
     }
@@ -180,18 +180,22 @@ pub fn read_external(
     if rel.is_absolute() || decoded.starts_with('/') {
         return Err(refuse("absolute paths are not allowed"));
     }
-    if rel
-        .components()
-        .any(|c| !matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir))
-    {
-        return Err(refuse("'..' is not allowed (the file must be inside the asset's folder)"));
+    if rel.components().any(|c| {
+        !matches!(
+            c,
+            std::path::Component::Normal(_) | std::path::Component::CurDir
+        )
+    }) {
+        return Err(refuse(
+            "'..' is not allowed (the file must be inside the asset's folder)",
+        ));
     }
     let path = base.join(rel);
     let io = |e: std::io::Error| ExternalError(format!("{}: {e}", path.display()));
     let canonical = path.canonicalize().map_err(io)?;
-    let canonical_root = root.canonicalize().map_err(|e| {
-        ExternalError(format!("asset folder {}: {e}", root.display()))
-    })?;
+    let canonical_root = root
+        .canonicalize()
+        .map_err(|e| ExternalError(format!("asset folder {}: {e}", root.display())))?;
     if !canonical.starts_with(&canonical_root) {
         return Err(refuse(&format!(
             "it resolves to {}, outside the asset folder {} (symlink?)",
@@ -202,7 +206,9 @@ pub fn read_external(
     // Check before opening: opening a FIFO for reading would block.
     let meta = std::fs::metadata(&canonical).map_err(io)?;
     if !meta.is_file() {
-        return Err(refuse("not a regular file (device, FIFO, socket or folder)"));
+        return Err(refuse(
+            "not a regular file (device, FIFO, socket or folder)",
+        ));
     }
     let file = std::fs::File::open(&canonical).map_err(io)?;
     let meta = file.metadata().map_err(io)?;
@@ -220,7 +226,9 @@ pub fn read_external(
         limit
     } else {
         if len > limit {
-            return Err(refuse(&format!("{len} bytes, more than the limit of {limit}")));
+            return Err(refuse(&format!(
+                "{len} bytes, more than the limit of {limit}"
+            )));
         }
         len
     };

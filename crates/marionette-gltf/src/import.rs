@@ -547,7 +547,9 @@ impl Importer<'_> {
         }
         let len = q.length();
         if !len.is_finite() || !(q / len).is_finite() {
-            return Err(bad("rotation is too large to normalize (its length overflows)"));
+            return Err(bad(
+                "rotation is too large to normalize (its length overflows)",
+            ));
         }
         if len < 1e-12 {
             return Err(bad("rotation has zero length"));

@@ -19,8 +19,8 @@ pub mod material;
 
 pub use container::{MAX_EXTERNAL_IMAGE_BYTES, MAX_JSON_DEPTH};
 pub use error::GltfError;
-pub use import::{MAX_DECODED_BYTES, MAX_MATERIALIZED_BYTES};
 pub use import::{ClipSource, GltfAsset};
+pub use import::{MAX_DECODED_BYTES, MAX_MATERIALIZED_BYTES};
 pub use material::{
     image_dimensions, load_materials, load_materials_with_root, EncodedImage, Materials,
     PrimitiveMaterial, MAX_IMAGE_PIXELS, MAX_IMAGE_SIDE,

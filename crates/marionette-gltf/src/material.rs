@@ -115,7 +115,8 @@ pub fn image_dimensions(bytes: &[u8]) -> Option<(u32, u32)> {
         if bytes.len() < 24 || &bytes[12..16] != b"IHDR" {
             return None;
         }
-        let be = |o: usize| u32::from_be_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
+        let be =
+            |o: usize| u32::from_be_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
         return Some((be(16), be(20)));
     }
     if bytes.starts_with(&[0xFF, 0xD8]) {
@@ -162,8 +163,7 @@ fn check_image_size(bytes: &[u8]) -> Result<(), ImageProblem> {
     if w == 0 || h == 0 {
         return Err(ImageProblem::Warn(format!("header says {w}x{h} px")));
     }
-    if w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE || u64::from(w) * u64::from(h) > MAX_IMAGE_PIXELS
-    {
+    if w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE || u64::from(w) * u64::from(h) > MAX_IMAGE_PIXELS {
         return Err(ImageProblem::Refuse(format!(
             "header declares {w}x{h} px, over the limit of {MAX_IMAGE_SIDE} px a side and {MAX_IMAGE_PIXELS} pixels"
         )));

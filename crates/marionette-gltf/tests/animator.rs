@@ -4,14 +4,11 @@
 
 use std::sync::Arc;
 
-use glam::{Mat4, Vec3};
-use marionette_core::animator::{
-    Animator, LayerSpec, MotionId, Play, Rig, RootMotionSettings, SyncMode, Transition,
-};
+use glam::Mat4;
+use marionette_core::animator::{Animator, LayerSpec, MotionId, Play, Rig, SyncMode, Transition};
 use marionette_core::blend::{BlendJob, BlendLayer, JointAccum, JointMask};
 use marionette_core::crossfade::FadeCurve;
-use marionette_core::events::ClipEvent;
-use marionette_core::{LoopMode, Model, SamplingContext, DEFAULT_BLEND_THRESHOLD};
+use marionette_core::{Model, SamplingContext, DEFAULT_BLEND_THRESHOLD};
 
 fn load(path: &str) -> Arc<Model> {
     let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets");

@@ -46,8 +46,8 @@ fn image_header_bomb_is_refused_before_decoding() {
     // Also as an embedded data URI.
     let b64 = "iVBORw0KGgoAAAANSUhEUgAATiAAAE4gCAYAAAAAAAAA"; // a 20000 x 20000 header
     let dims = image_dimensions(&[
-        0x89, b'P', b'N', b'G', 13, 10, 26, 10, 0, 0, 0, 13, b'I', b'H', b'D', b'R', 0, 0, 0x40,
-        0, 0, 0, 0x40, 0,
+        0x89, b'P', b'N', b'G', 13, 10, 26, 10, 0, 0, 0, 13, b'I', b'H', b'D', b'R', 0, 0, 0x40, 0,
+        0, 0, 0x40, 0,
     ]);
     assert_eq!(dims, Some((16384, 16384)));
     let e = load_materials_slice(&with_image(&format!("data:image/png;base64,{b64}")), None)

@@ -247,7 +247,9 @@ impl CompressedClip {
         if sample_count > MAX_SAMPLES {
             return Err(invalid(
                 "sample count",
-                format!("{sample_count} (limit {MAX_SAMPLES}: sample indices must stay exact as f32)"),
+                format!(
+                    "{sample_count} (limit {MAX_SAMPLES}: sample indices must stay exact as f32)"
+                ),
             ));
         }
         if joint_count > MAX_JOINTS {
