@@ -184,6 +184,25 @@ fn parse_json(json: &[u8], warnings: &mut Vec<String>) -> Result<(Root, Vec<usiz
         }
     }
     let root: Root = serde_json::from_value(value).map_err(|e| GltfError::Json(e.to_string()))?;
+    // The gltf crate's validation indexes `accessors` with POSITION's index unchecked (and
+    // panics): check every attribute index first.
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            for (semantic, index) in &prim.attributes {
+                if index.value() >= root.accessors.len() {
+                    return Err(GltfError::Primitive {
+                        mesh: m,
+                        primitive: p,
+                        reason: format!(
+                            "attribute {semantic:?} uses accessor {}, which does not exist ({} accessors)",
+                            index.value(),
+                            root.accessors.len()
+                        ),
+                    });
+                }
+            }
+        }
+    }
     let document = gltf::Document::from_json(root).map_err(|e| match e {
         gltf::Error::Validation(errors) => GltfError::Validation(
             errors

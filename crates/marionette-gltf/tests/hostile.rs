@@ -103,3 +103,17 @@ fn shared_accessor_is_decoded_once() {
     assert!(t.elapsed().as_secs() < 10);
     let _ = Path::new(".");
 }
+
+/// Fuzz finding (gltf target): POSITION naming a missing accessor made the `gltf` crate's
+/// validation index out of bounds (panic); now a primitive error.
+#[test]
+fn fuzz_position_accessor_out_of_range() {
+    let json =
+        br#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+        "meshes":[{"primitives":[{"attributes":{"POSITION":1}}]}]}"#;
+    let e = load_slice(json, None).unwrap_err();
+    assert!(
+        e.to_string().starts_with("mesh 0 primitive 0: attribute"),
+        "{e}"
+    );
+}
