@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use glam::{DMat4, DQuat, DVec3, Mat4};
+use glam::{DMat4, DVec3, Mat4};
 use marionette_core::animator::root_motion::yaw;
 use marionette_core::animator::{Animator, MotionId, Play, Rig, RootMotionSettings, Transition};
 use marionette_core::events::ClipEvent;
@@ -63,7 +63,7 @@ fn check_root_motion(model: Arc<Model>, joint_name: &str, fps: f64) {
     let mut rig = Rig::new(model.clone()).unwrap();
     rig.set_root_motion(RootMotionSettings::new(joint)).unwrap();
     let rig = Arc::new(rig);
-    let clip = 0usize.max(model.find_clip("Walk").unwrap_or(0));
+    let clip = model.find_clip("Walk").unwrap_or(0);
     let d = model.clips[clip].duration;
     let j = joint as usize;
     // One loop's motion, from the scalar path: L = E(d) · E(0)⁻¹.

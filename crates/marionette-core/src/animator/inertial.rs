@@ -59,7 +59,8 @@ impl Quintic {
 
     #[inline]
     pub(crate) fn at(&self, t: f32) -> f32 {
-        if !(t < self.t1) {
+        // (NaN falls through to 0 too.)
+        if t.partial_cmp(&self.t1) != Some(std::cmp::Ordering::Less) {
             return 0.0;
         }
         let t = t.max(0.0);

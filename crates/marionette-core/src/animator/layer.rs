@@ -572,17 +572,15 @@ impl Layer {
     }
 
     /// `1 / cycle` of the sync group at `t` (cycles per second).
-    fn group_rate_at(&self, rig: &Rig, t: f64, cycles: &[f64; MAX_SLOTS]) -> f64 {
+    fn group_rate_at(&self, t: f64, cycles: &[f64; MAX_SLOTS]) -> f64 {
         let (mut w, mut wc) = (0.0, 0.0);
-        for k in 0..MAX_SLOTS {
-            let s = &self.slots[k];
+        for (k, (s, &cycle)) in self.slots.iter().zip(cycles).enumerate() {
             if s.active && s.grouped {
                 let wk = f64::from(self.slot_weight_at(k, t));
                 w += wk;
-                wc += wk * cycles[k];
+                wc += wk * cycle;
             }
         }
-        let _ = rig;
         if w > 0.0 && wc.is_finite() && wc > 0.0 {
             w / wc
         } else {
@@ -605,11 +603,10 @@ impl Layer {
             let b = t1.min(end);
             if b > a {
                 let h = (b - a) / SIMPSON_INTERVALS as f64;
-                let mut sum =
-                    self.group_rate_at(rig, a, &cycles) + self.group_rate_at(rig, b, &cycles);
+                let mut sum = self.group_rate_at(a, &cycles) + self.group_rate_at(b, &cycles);
                 for i in 1..SIMPSON_INTERVALS {
                     let c = if i % 2 == 1 { 4.0 } else { 2.0 };
-                    sum += c * self.group_rate_at(rig, a + h * i as f64, &cycles);
+                    sum += c * self.group_rate_at(a + h * i as f64, &cycles);
                 }
                 total += sum * h / 3.0;
                 a = b;
@@ -617,7 +614,7 @@ impl Layer {
         }
         if t1 > a {
             // Weights are constant from here on (at their values at the end of the fade).
-            total += (t1 - a) * self.group_rate_at(rig, t1.max(fade_end.unwrap_or(t1)), &cycles);
+            total += (t1 - a) * self.group_rate_at(t1.max(fade_end.unwrap_or(t1)), &cycles);
         }
         total
     }
