@@ -5,7 +5,9 @@ use glam::Vec4;
 
 use crate::blend::{JointMask, DEFAULT_BLEND_THRESHOLD};
 use crate::crossfade::FadeCurve;
-use crate::soa::{accumulate_soa, finish_accum_soa, soa_mask, SoaAccum, SoaTransform};
+use crate::soa::{
+    accumulate_soa, finish_accum_soa, lerp_soa_kernel, soa_mask, SoaAccum, SoaTransform,
+};
 
 use super::error::{finite, within, AnimatorError};
 use super::events::EventSink;
@@ -235,8 +237,9 @@ pub(crate) struct Layer {
 /// Sized on a thread's first update of a rig this large; never shrunk.
 #[derive(Default)]
 pub(crate) struct Scratch {
-    /// A clip's sample.
+    /// A clip's sample (and a second one, for two-clip blends).
     pub pose: Vec<SoaTransform>,
+    pub pose_b: Vec<SoaTransform>,
     /// One motion's accumulation while several are blended.
     pub accum: Vec<SoaAccum>,
     /// A clip's morph weights.
@@ -266,6 +269,7 @@ impl Scratch {
             }
         }
         fit(&mut self.pose, groups, SoaTransform::IDENTITY);
+        fit(&mut self.pose_b, groups, SoaTransform::IDENTITY);
         fit(&mut self.accum, groups, SoaAccum::ZERO);
         fit(&mut self.weights, weights, 0.0);
         fit(&mut self.layer_accum, groups, SoaAccum::ZERO);
@@ -542,6 +546,24 @@ impl Layer {
         Ok(())
     }
 
+    /// Whether the sampled clips (weight > 0) of the slots in `order` are exactly two,
+    /// unmasked, one-clip or two-clip motions with slot weights summing to 1.
+    fn unmasked_pair(&self, order: &[Option<usize>; MAX_SLOTS]) -> bool {
+        let mut n = 0;
+        let mut slot_weight = 0.0;
+        for &k in order.iter().flatten() {
+            let s = &self.slots[k];
+            slot_weight += s.weight;
+            for m in s.state.members().iter().filter(|m| m.weight > 0.0) {
+                if m.mask != super::motion::NO_MASK {
+                    return false;
+                }
+                n += 1;
+            }
+        }
+        n == 2 && (slot_weight - 1.0f32).abs() < 1e-6
+    }
+
     /// Active slots with weight, oldest first.
     fn blend_order(&self) -> [Option<usize>; MAX_SLOTS] {
         let mut order = [None; MAX_SLOTS];
@@ -588,6 +610,40 @@ impl Layer {
         }
     }
 
+    /// A linear fade from one grouped source (all of the old weight) to a grouped target:
+    /// the cycle `A + (B − A)·x` is linear in time, so the phase is exact,
+    /// `∫ dt / cycle = D/(B − A) · ln(cycle(b) / cycle(a))`.
+    fn linear_pair_cycles(&self, a: f64, b: f64, cycles: &[f64; MAX_SLOTS]) -> Option<f64> {
+        let f = self.fade?;
+        if f.curve != FadeCurve::Linear || b <= a {
+            return None;
+        }
+        let mut grouped = (0..MAX_SLOTS).filter(|&k| self.slots[k].active && self.slots[k].grouped);
+        let (k0, k1) = (grouped.next()?, grouped.next()?);
+        if grouped.next().is_some() {
+            return None;
+        }
+        let source = if k0 == f.target { k1 } else { k0 };
+        if (source != k0 && source != k1) || (k0 != f.target && k1 != f.target) {
+            return None;
+        }
+        if self.slots[source].base_weight != 1.0 {
+            return None;
+        }
+        let (ca, cb) = (cycles[source], cycles[f.target]);
+        if !(ca.is_finite() && cb.is_finite() && ca > 0.0 && cb > 0.0) {
+            return None;
+        }
+        let x = |t: f64| ((t - f.start_secs) / f.duration_secs).clamp(0.0, 1.0);
+        let cycle = |t: f64| ca + (cb - ca) * x(t);
+        let slope = (cb - ca) / f.duration_secs;
+        Some(if slope.abs() < 1e-12 * ca.max(cb) {
+            (b - a) / ca
+        } else {
+            (cycle(b) / cycle(a)).ln() / slope
+        })
+    }
+
     /// Cycles the sync group advances from `t0` to `t1`.
     fn group_cycles(&self, rig: &Rig, t0: f64, t1: f64) -> f64 {
         let mut cycles = [f64::INFINITY; MAX_SLOTS];
@@ -601,7 +657,10 @@ impl Layer {
         let mut a = t0;
         if let Some(end) = fade_end {
             let b = t1.min(end);
-            if b > a {
+            if let Some(exact) = self.linear_pair_cycles(a, b, &cycles) {
+                total += exact;
+                a = b;
+            } else if b > a {
                 let h = (b - a) / SIMPSON_INTERVALS as f64;
                 let mut sum = self.group_rate_at(a, &cycles) + self.group_rate_at(b, &cycles);
                 for i in 1..SIMPSON_INTERVALS {
@@ -699,8 +758,6 @@ impl Layer {
         let mut root = MotionSum::default();
         let offsets = rig.model.weight_offsets();
         let order = self.blend_order();
-        // Several motions at once (a transition): each is blended on its own first, so a
-        // blend fades in as the pose it shows (not as its unnormalized sum).
         // Several motions at once with a multi-clip one among them: each multi-clip motion
         // is blended on its own first (a blend fades in as the pose it shows); one-clip
         // motions add their sample directly.
@@ -710,8 +767,14 @@ impl Layer {
                 let s = &self.slots[k];
                 s.weight == 1.0 && s.state.is_single_clip()
             });
+        // Exactly two unmasked clips in all (a two-clip blend, or a cross-fade between two
+        // clips): sampled apart and blended by one `lerp_soa_kernel` (the scalar
+        // `lerp_poses`), weights normalized.
+        let pair = !direct && self.unmasked_pair(&order);
+        let mut taken = 0usize;
+        let mut pair_weights = [0.0f32; 2];
         self.reference_clip = None;
-        if !direct {
+        if !direct && !pair {
             scratch.layer_accum.fill(SoaAccum::ZERO);
             if additive {
                 scratch.ref_accum.fill(SoaAccum::ZERO);
@@ -737,6 +800,8 @@ impl Layer {
                 // the layer's pose. (`sample_soa` writes every group.)
                 let target = if direct {
                     &mut scratch.layer_pose
+                } else if pair && taken == 1 {
+                    &mut scratch.pose_b
                 } else {
                     &mut scratch.pose
                 };
@@ -759,6 +824,9 @@ impl Layer {
                 }
                 if direct {
                     self.reference_clip = Some(m.clip);
+                } else if pair {
+                    pair_weights[taken] = w;
+                    taken += 1;
                 } else if nested {
                     accumulate_soa(&mut scratch.accum, &scratch.pose, m.weight, m.mask(rig));
                 } else {
@@ -809,7 +877,16 @@ impl Layer {
                 root.add(&m, slot_weight);
             }
         }
-        if !direct {
+        if pair {
+            let total = pair_weights[0] + pair_weights[1];
+            let weight_b = (pair_weights[1] / total).clamp(0.0, 1.0);
+            lerp_soa_kernel(
+                &scratch.pose,
+                &scratch.pose_b,
+                weight_b,
+                &mut scratch.layer_pose,
+            );
+        } else if !direct {
             finish_accum_soa(
                 &scratch.layer_accum,
                 &rig.rest,

@@ -204,9 +204,12 @@ fn for_each_group<A, B>(
         None => a.iter_mut().zip(b).for_each(|(a, b)| f(a, b, w)),
         Some(mask) => {
             debug_assert_eq!(mask.len(), a.len(), "mask groups");
+            // Groups outside the mask are skipped whole (every kernel leaves a lane of
+            // weight 0 unchanged).
             a.iter_mut()
                 .zip(b)
                 .zip(mask)
+                .filter(|(_, m)| **m != Vec4::ZERO)
                 .for_each(|((a, b), &m)| f(a, b, w * m));
         }
     }
@@ -266,8 +269,8 @@ fn additive_group(o: &mut SoaTransform, p: &SoaTransform, r: &SoaTransform, w: V
         y: pt.y - rt.y,
         z: pt.z - rt.z,
     };
+    // A product of unit quaternions: unit within rounding (the result is normalized below).
     let dq = mul(&conjugate(&r.rotation), &p.rotation);
-    let dq = normalize(&dq);
     let ds = SoaVec3 {
         x: p.scale.x / r.scale.x,
         y: p.scale.y / r.scale.y,
