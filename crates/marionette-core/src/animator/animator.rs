@@ -362,6 +362,26 @@ impl Animator {
         self.layers.len()
     }
 
+    /// Hints the CPU to fetch this animator's layer state (used by crowd updates).
+    #[inline]
+    pub(crate) fn prefetch(&self) {
+        #[cfg(all(target_arch = "x86_64", target_feature = "sse"))]
+        for layer in &self.layers {
+            let p = (layer as *const Layer).cast::<i8>();
+            let bytes = std::mem::size_of::<Layer>().min(512);
+            for offset in (0..bytes).step_by(64) {
+                // SAFETY: a prefetch is only a hint; it never faults, and `p + offset` stays
+                // inside (or one line past) `layer`.
+                unsafe {
+                    std::arch::x86_64::_mm_prefetch(
+                        p.wrapping_add(offset),
+                        std::arch::x86_64::_MM_HINT_T0,
+                    )
+                };
+            }
+        }
+    }
+
     /// Advances by `dt_secs` (game time; non-finite or negative steps count as 0) and
     /// computes the outputs. Allocates nothing.
     pub fn update(&mut self, dt_secs: f64) {
@@ -476,19 +496,29 @@ impl Animator {
             Mat4::IDENTITY,
             &mut model_mats,
         );
+        // Palette-only animators (crowds) write their palettes with streaming stores: read
+        // by a renderer later, they need not displace this thread's cache.
+        let stream = self.outputs == Outputs::PALETTES;
         for ((skin, palette), &affine) in model
             .skins
             .iter()
             .zip(&mut self.palettes)
             .zip(&rig.affine_skins)
         {
-            if affine {
+            if affine && stream {
+                let staged = &mut s.palette[..palette.len()];
+                affine_palette_kernel(&skin.joints, &skin.inverse_bind, &model_mats, staged);
+                crate::soa::simd::stream_copy(palette, staged);
+            } else if affine {
                 affine_palette_kernel(&skin.joints, &skin.inverse_bind, &model_mats, palette);
             } else {
                 for ((o, &j), ibm) in palette.iter_mut().zip(&skin.joints).zip(&skin.inverse_bind) {
                     *o = model_mats[j as usize] * *ibm;
                 }
             }
+        }
+        if stream {
+            crate::soa::simd::store_fence();
         }
         if self.outputs.local_pose {
             self.local = local;

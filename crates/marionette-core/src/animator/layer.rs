@@ -147,19 +147,22 @@ impl Transition {
     }
 }
 
+/// The small fields first (`repr(C)`): an update reads them for every slot, and the
+/// motion state behind them only for active slots.
 #[derive(Clone, Debug, Default)]
+#[repr(C)]
 pub(crate) struct Slot {
-    pub active: bool,
-    pub state: MotionState,
+    /// When the slot started (a layer-wide counter): slots blend oldest first, so the
+    /// result sits in the source's hemisphere.
+    pub order: u64,
     /// Weight when the running fade began.
     pub base_weight: f32,
     /// Weight after the last update.
     pub weight: f32,
+    pub active: bool,
     /// Advances with the layer's sync group.
     pub grouped: bool,
-    /// When the slot started (a layer-wide counter): slots blend oldest first, so the
-    /// result sits in the source's hemisphere.
-    pub order: u64,
+    pub state: MotionState,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -219,7 +222,8 @@ pub(crate) struct Layer {
     pub mask_root: f32,
     weight: WeightFade,
     pub weight_now: f32,
-    pub slots: Vec<Slot>,
+    /// Inline (no pointer to chase per update).
+    pub slots: [Slot; MAX_SLOTS],
     pub target: Option<usize>,
     pub fade: Option<Fade>,
     pub inertial: Inertialization,
@@ -255,6 +259,8 @@ pub(crate) struct Scratch {
     /// Local pose and model matrices of animators that do not keep them.
     pub local: Vec<SoaTransform>,
     pub model: Vec<glam::Mat4>,
+    /// Palettes staged before their streaming copy (the largest skin).
+    pub palette: Vec<glam::Mat4>,
 }
 
 impl Scratch {
@@ -280,6 +286,14 @@ impl Scratch {
         fit(&mut self.ref_weights, weights, 0.0);
         fit(&mut self.local, groups, SoaTransform::IDENTITY);
         fit(&mut self.model, joints, glam::Mat4::IDENTITY);
+        let largest = rig
+            .model
+            .skins
+            .iter()
+            .map(|s| s.joints.len())
+            .max()
+            .unwrap_or(0);
+        fit(&mut self.palette, largest, glam::Mat4::IDENTITY);
     }
 }
 
@@ -331,7 +345,7 @@ impl Layer {
                 secs: 0.0,
             },
             weight_now: spec.weight,
-            slots: vec![Slot::default(); MAX_SLOTS],
+            slots: std::array::from_fn(|_| Slot::default()),
             target: None,
             fade: None,
             inertial: Inertialization::with_joints(joints),

@@ -72,12 +72,20 @@ pub fn update_all(animators: &mut [Animator], dt_secs: f64) {
     {
         use rayon::prelude::*;
         animators
-            .par_iter_mut()
-            .with_min_len(16)
-            .for_each(|a| a.update(dt_secs));
+            .par_chunks_mut(64)
+            .for_each(|chunk| update_chunk(chunk, dt_secs));
     }
     #[cfg(not(feature = "rayon"))]
-    for a in animators {
-        a.update(dt_secs);
+    update_chunk(animators, dt_secs);
+}
+
+/// Updates `chunk` in order, asking for the next character's state while this one runs
+/// (characters live apart on the heap, so the hardware prefetcher cannot guess them).
+fn update_chunk(chunk: &mut [Animator], dt_secs: f64) {
+    for i in 0..chunk.len() {
+        if let Some(next) = chunk.get(i + 1) {
+            next.prefetch();
+        }
+        chunk[i].update(dt_secs);
     }
 }

@@ -128,14 +128,15 @@ fn placeholder_playback() -> Playback {
 
 /// A motion in a layer slot. Its member storage is reused from one motion to the next.
 #[derive(Clone, Debug)]
+#[repr(C)]
 pub(crate) struct MotionState {
-    pub motion: MotionId,
-    pub members: [Member; MAX_MEMBERS],
-    pub count: usize,
-    /// Members advance as one sync group (blend spaces, synced blends, single clips).
-    pub synced: bool,
     pub rate: f64,
     pub delay_secs: f64,
+    pub count: usize,
+    pub motion: MotionId,
+    /// Members advance as one sync group (blend spaces, synced blends, single clips).
+    pub synced: bool,
+    pub members: [Member; MAX_MEMBERS],
 }
 
 impl Default for MotionState {

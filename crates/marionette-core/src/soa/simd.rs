@@ -38,3 +38,38 @@ pub(crate) fn flip_sign_where_negative(b: Vec4, flip: Vec4) -> Vec4 {
         Vec4::select(flip.cmplt(Vec4::ZERO), -b, b)
     }
 }
+/// Copies `src` into `dst` with non-temporal (streaming) stores on x86_64: written once per
+/// frame and read by someone else later (a GPU upload), crowd palettes need not displace
+/// the worker's cache, nor be read for ownership first. Call [`store_fence`] before the
+/// data is handed to another thread.
+#[inline]
+pub(crate) fn stream_copy(dst: &mut [glam::Mat4], src: &[glam::Mat4]) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    {
+        use std::arch::x86_64::_mm_stream_ps;
+        for (d, s) in dst.iter_mut().zip(src) {
+            let d: &mut [f32; 16] = d.as_mut();
+            for (k, col) in s.to_cols_array_2d().iter().enumerate() {
+                // SAFETY: SSE is enabled (cfg); `Mat4` is 16-byte aligned, so each column's
+                // address is too, and `d` is a valid, exclusive 16-float destination.
+                #[allow(unused_unsafe)]
+                unsafe {
+                    _mm_stream_ps(d.as_mut_ptr().add(4 * k), glam::Vec4::from(*col).into())
+                };
+            }
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    dst.copy_from_slice(&src[..dst.len()]);
+}
+
+/// Orders earlier streaming stores before later stores (`sfence`; nothing elsewhere).
+#[inline]
+pub(crate) fn store_fence() {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    // SAFETY: SSE is enabled (cfg); a fence has no operands.
+    #[allow(unused_unsafe)]
+    unsafe {
+        std::arch::x86_64::_mm_sfence()
+    };
+}
