@@ -183,7 +183,7 @@ fn errors_are_one_line_with_exit_status_1() {
     );
 }
 
-/// `bench --json` reports every stage the issue names (shape only: timings are not tested).
+/// `bench --json` reports every stage it documents (shape only: timings are not tested).
 #[test]
 fn bench_json_has_every_stage() {
     let (code, out, err) = run(&[

@@ -1,8 +1,16 @@
 //! # marionette-core
 //!
 //! The runtime core of marionette: skeletons, poses, clips and their sampling, the
-//! local-to-model job, skinning and morph targets. It performs no I/O; importers
-//! (`marionette-gltf`, …) build its types and the CLI and renderers consume them.
+//! local-to-model job, skinning and morph targets, and the [`Animator`] a game ticks once
+//! per character per frame ([`animator`]: layers, transitions, inertialization, events,
+//! root motion; [`Crowd`] for many). It performs no I/O; importers (`marionette-gltf`, …)
+//! build its types and the CLI and renderers consume them.
+//!
+//! ## Which path ships
+//! The animator, crowds and every command run the SIMD path ([`soa`], [`skin_simd`]). The
+//! scalar jobs ([`SamplingJob`], [`BlendJob`], [`LocalToModelJob`],
+//! [`Skin::skinning_matrices`], [`Model::evaluate_clip`]) are the reference
+//! implementation the tests hold the SIMD path to, written for clarity.
 //!
 //! ## Conventions (stated once, used everywhere)
 //! - Units: metres (or whatever the asset uses), **seconds** for time, radians for angles.
@@ -43,13 +51,17 @@ pub mod transform;
 pub mod vertex_cache;
 
 pub use animator::{
-    Animator, AnimatorError, AnimatorEvent, LayerMode, LayerSpec, MotionId, Play, Rig, RootMotion,
-    RootMotionSettings, SyncMode, Transition, TransitionMode,
+    affine_rows_bytes, AffineRows, Animator, AnimatorError, AnimatorEvent, LayerMode, LayerSpec,
+    MotionId, Outputs, Play, Rig, RootMotion, RootMotionSettings, SyncMode, Transition,
+    TransitionMode,
 };
 pub use blend::{
     difference_clip, difference_pose, lerp_poses, AdditiveLayer, BlendError, BlendJob, BlendLayer,
     JointAccum, JointMask, DEFAULT_BLEND_THRESHOLD,
 };
+pub use compress::{CompressedClip, CompressionSettings, DecompressionJob};
+#[cfg(feature = "rayon")]
+pub use crowd::{Crowd, TwoClipState};
 pub use clip::{Clip, ClipError, Interpolation, MorphWeightsTrack, RotationTrack, Vec3Track};
 pub use crossfade::{phase_matched_start_secs, CrossFade, CrossFadeError, FadeCurve};
 pub use events::{ClipEvent, EventError, EventTrack, FiredEvent};

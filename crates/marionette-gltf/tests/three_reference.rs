@@ -3,7 +3,7 @@
 //! (key times, mid-key times, fractions of the clip, its start and its end).
 //!
 //! Tolerance: 1e-5 of the asset's bounding-box diagonal for positions and translations,
-//! 1e-5 relative for the matrices' linear part — the bar the issue sets for agreement with
+//! 1e-5 relative for the matrices' linear part — the bar set for agreement with
 //! an independent implementation. three itself agrees with a spec-literal evaluator to
 //! ~2e-6 on all of these except SimpleSkin, whose rotation keys are up to 2.3e-4 off unit
 //! length: the spec requires unit quaternions, marionette normalizes them, three does not
