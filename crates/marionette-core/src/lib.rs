@@ -24,31 +24,25 @@
 //! - Jobs read borrowed inputs and write caller-owned output slices; `run` validates
 //!   and then executes a kernel that never allocates.
 
+// The layout shows the architecture: animation data and jobs, time, deformation, the SIMD
+// runtime path, the animator on top; `compress` holds the offline encoder beside the
+// runtime decoder. The old flat paths (`marionette_core::skeleton`, …) stay as re-exports.
+pub mod animation;
 pub mod animator;
-pub mod blend;
-pub mod clip;
 pub mod compress;
-pub mod crossfade;
 #[cfg(feature = "rayon")]
 pub mod crowd;
-pub mod events;
-pub mod frames;
-pub mod hash;
-pub mod local_to_model;
-pub mod mesh;
+pub mod deformation;
 pub mod model;
-pub mod morph;
-pub mod playback;
-pub mod sampling;
-pub mod skeleton;
-pub mod skin;
-pub mod skin_simd;
 pub mod soa;
 pub mod sprite;
-pub mod sync;
 pub mod time;
-pub mod transform;
-pub mod vertex_cache;
+
+pub use animation::{
+    blend, clip, frames, hash, job, local_to_model, sampling, skeleton, transform,
+};
+pub use deformation::{mesh, morph, skin, skin_simd, vertex_cache};
+pub use time::{crossfade, events, playback, sync};
 
 pub use animator::{
     affine_rows_bytes, AffineRows, Animator, AnimatorError, AnimatorEvent, LayerMode, LayerSpec,
@@ -59,11 +53,11 @@ pub use blend::{
     difference_clip, difference_pose, lerp_poses, AdditiveLayer, BlendError, BlendJob, BlendLayer,
     JointAccum, JointMask, DEFAULT_BLEND_THRESHOLD,
 };
+pub use clip::{Clip, ClipError, Interpolation, MorphWeightsTrack, RotationTrack, Vec3Track};
 pub use compress::{CompressedClip, CompressionSettings, DecompressionJob};
+pub use crossfade::{phase_matched_start_secs, CrossFade, CrossFadeError, FadeCurve};
 #[cfg(feature = "rayon")]
 pub use crowd::{Crowd, TwoClipState};
-pub use clip::{Clip, ClipError, Interpolation, MorphWeightsTrack, RotationTrack, Vec3Track};
-pub use crossfade::{phase_matched_start_secs, CrossFade, CrossFadeError, FadeCurve};
 pub use events::{ClipEvent, EventError, EventTrack, FiredEvent};
 pub use frames::FrameTiming;
 pub use hash::JointId;

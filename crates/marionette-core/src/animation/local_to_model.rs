@@ -4,27 +4,8 @@ use crate::skeleton::{Skeleton, NO_PARENT};
 use crate::transform::Transform;
 use glam::{Affine3A, Mat3A, Mat4, Vec3A};
 
-/// Why a job refused to run.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum JobError {
-    #[error("{what}: needs at least {needed} elements, got {got}")]
-    BufferTooSmall {
-        what: &'static str,
-        needed: usize,
-        got: usize,
-    },
-    #[error("{what}: {reason}")]
-    Invalid { what: &'static str, reason: String },
-}
-
-/// Checks that a buffer holds at least `needed` elements.
-pub(crate) fn check_len(what: &'static str, needed: usize, got: usize) -> Result<(), JobError> {
-    if got < needed {
-        Err(JobError::BufferTooSmall { what, needed, got })
-    } else {
-        Ok(())
-    }
-}
+pub(crate) use super::job::check_len;
+pub use super::job::JobError;
 
 /// Computes `model[i] = model[parent(i)] * local[i]` in one parent-first pass.
 ///
