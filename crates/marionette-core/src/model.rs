@@ -9,7 +9,8 @@ use crate::mesh::Mesh;
 use crate::morph::apply_morph_targets;
 use crate::sampling::{SamplingContext, SamplingJob};
 use crate::skeleton::{JointIndex, Skeleton};
-use crate::skin::{skin_vertices, Skin};
+use crate::skin::Skin;
+use crate::skin_simd::SkinningStreams;
 use crate::transform::Transform;
 use glam::{Mat4, Vec3};
 
@@ -54,6 +55,9 @@ pub struct Model {
     pub clips: Vec<Clip>,
     rest_weights: Vec<f32>,
     weight_offsets: Vec<u32>,
+    /// Per mesh, per primitive: the influences laid out for the fast skinning kernels
+    /// (what ships; `skin_vertices` is the reference).
+    streams: Vec<Vec<Option<SkinningStreams>>>,
 }
 
 /// Caller-owned buffers for evaluating one pose of a model.
@@ -142,7 +146,17 @@ impl Model {
         for clip in &clips {
             clip.check_targets(joints, &widths)?;
         }
+        let streams = meshes
+            .iter()
+            .map(|m| {
+                m.primitives
+                    .iter()
+                    .map(|p| p.influences.as_ref().map(SkinningStreams::new))
+                    .collect()
+            })
+            .collect();
         Ok(Model {
+            streams,
             skeleton,
             skins,
             meshes,
@@ -329,10 +343,14 @@ impl Model {
         if let Some(out) = out_normals.as_deref_mut() {
             out.resize(if normals.is_some() { n } else { 0 }, Vec3::ZERO);
         }
-        match (inst.skin, &prim.influences) {
-            (Some(skin), Some(influences)) => skin_vertices(
+        let streams = self
+            .streams
+            .get(inst.mesh)
+            .and_then(|m| m.get(primitive))
+            .and_then(Option::as_ref);
+        match (inst.skin, streams) {
+            (Some(skin), Some(streams)) => streams.skin(
                 &buffers.palettes[skin],
-                influences,
                 positions,
                 normals,
                 out_positions,
