@@ -205,6 +205,7 @@ pub fn run(args: &BakeCacheArgs) -> Result<(), String> {
         return Err(format!("--fps {} must be a finite number > 0", args.fps));
     }
     crate::load::check_out_file("--out", &args.out)?;
+    crate::load::check_not_an_input("--out", &args.out, &[&args.file])?;
     let asset = load(&args.file)?;
     let clip = first_clip_or(&asset, args.clip.as_deref())?;
     let b = bake(&asset, clip, args.fps)?;

@@ -112,6 +112,8 @@ pub fn run(args: &BakeSpritesArgs) -> Result<(), String> {
     }
     let json_out = json_path(out);
     crate::load::check_out_file("--out", out)?;
+    crate::load::check_not_an_input("--out", out, &[&args.file])?;
+    crate::load::check_not_an_input("--out", &json_out, &[&args.file])?;
     if json_out.is_dir() {
         return Err(format!(
             "{} (the sheet's JSON) is a directory",

@@ -196,6 +196,8 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
     }
     if let Some(out) = &args.out {
         check_out(out)?;
+        let inputs: Vec<&Path> = args.files.iter().map(|f| f.as_path()).collect();
+        crate::load::check_not_an_input("--out", out, &inputs)?;
     }
     CompressionSettings {
         shell_distance_cm: args.shell,

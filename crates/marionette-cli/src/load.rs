@@ -230,6 +230,24 @@ pub fn check_out_file(flag: &str, out: &Path) -> Result<(), String> {
     Ok(())
 }
 
+/// Fails when `out` names one of `inputs` (also through a link or another spelling of the
+/// path): an output never replaces the file it was made from.
+pub fn check_not_an_input(flag: &str, out: &Path, inputs: &[&Path]) -> Result<(), String> {
+    let Ok(out_real) = std::fs::canonicalize(out) else {
+        return Ok(()); // does not exist yet
+    };
+    for input in inputs {
+        if std::fs::canonicalize(input).is_ok_and(|i| i == out_real) {
+            return Err(format!(
+                "{flag} {} is the input file {}; choose another name",
+                out.display(),
+                input.display()
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Writes `bytes` to `path` atomically (a temporary file beside it, flushed, then renamed;
 /// on failure nothing is left at `path`). Errors say that writing failed.
 pub fn write_output(path: &Path, bytes: &[u8]) -> Result<(), String> {

@@ -338,6 +338,7 @@ pub fn run(args: &RenderArgs) -> Result<(), String> {
         }
     }
     check_writable(out, matches!(target, Target::Folder))?;
+    crate::load::check_not_an_input("--out", out, &[&args.file])?;
     let gpu = Gpu::new().map_err(|e| e.to_string())?;
     let bar = if std::io::stderr().is_terminal() {
         ProgressBar::new(times.len() as u64)

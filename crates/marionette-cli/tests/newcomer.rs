@@ -478,3 +478,43 @@ fn help_states_units() {
     assert!(stdout.contains("in the asset's units"), "{stdout}");
     assert!(stdout.contains("--rest"), "{stdout}");
 }
+
+/// `--out` never replaces the input it is made from (also through a symbolic link); the
+/// input is left byte for byte.
+#[test]
+fn out_never_replaces_an_input() {
+    let dir = scratch("out-input");
+    let bvh = dir.join("walk.bvh");
+    std::fs::copy(assets().join("bvh/131_03.bvh"), &bvh).unwrap();
+    let before = std::fs::read(&bvh).unwrap();
+    let link = dir.join("link.bvh");
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(&bvh, &link).unwrap();
+    for (args, out) in [
+        (vec!["compress", bvh.to_str().unwrap()], &bvh),
+        (
+            vec!["bake-cache", bvh.to_str().unwrap(), "--fps", "30"],
+            &bvh,
+        ),
+        (vec!["compress", bvh.to_str().unwrap()], &link),
+    ] {
+        if !out.exists() {
+            continue;
+        }
+        let mut a = args.clone();
+        let shown = out.display().to_string();
+        a.extend(["--out", &shown]);
+        let (code, stdout, err) = run(&a);
+        assert_eq!(code, 1, "{a:?}: {err}");
+        assert!(stdout.is_empty());
+        assert!(
+            first_line(&err).contains("is the input file") && err.lines().count() == 1,
+            "{a:?}: {err}"
+        );
+        assert_eq!(
+            std::fs::read(&bvh).unwrap(),
+            before,
+            "{a:?} changed the input"
+        );
+    }
+}
