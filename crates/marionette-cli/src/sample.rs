@@ -112,6 +112,12 @@ pub fn resolve_clip(asset: &Asset, name: &str) -> Result<usize, String> {
 /// Captures the current pose in `buffers` as one JSON sample.
 pub fn capture(asset: &Asset, time: f64, buffers: &PoseBuffers) -> Result<SampleOut, String> {
     let model = &asset.model;
+    // JSON has no number for inf or NaN: refuse rather than print `null`.
+    if let Some(j) = buffers.model.iter().position(|m| !m.is_finite()) {
+        return Err(format!(
+            "at {time} s the pose of joint {j} is not finite (the clip's values overflow)"
+        ));
+    }
     let nodes = asset
         .nodes
         .iter()
@@ -138,6 +144,11 @@ pub fn capture(asset: &Asset, time: f64, buffers: &PoseBuffers) -> Result<Sample
             model
                 .deform_primitive(i, p, buffers, &mut scratch, &mut positions, None)
                 .map_err(|e| format!("node {node} primitive {p}: {e}"))?;
+            if let Some(v) = positions.iter().position(|v| !v.is_finite()) {
+                return Err(format!(
+                    "at {time} s node {node} primitive {p} vertex {v} is not finite"
+                ));
+            }
             meshes.push(MeshOut {
                 node,
                 primitive: p,
