@@ -234,6 +234,9 @@ pub(crate) struct Layer {
     pub root_weight: f32,
     old_progress: [f64; MAX_MEMBERS],
     started: u64,
+    /// Bit `k` set when slot `k` is active: per-frame loops read this, not the slots
+    /// (each slot lies on its own page).
+    active_mask: u8,
 }
 
 /// Per-thread scratch of animator updates: everything an update needs only while it
@@ -354,6 +357,7 @@ impl Layer {
             root_weight: 0.0,
             old_progress: [0.0; MAX_MEMBERS],
             started: 0,
+            active_mask: 0,
         })
     }
 
@@ -411,6 +415,21 @@ impl Layer {
         }
     }
 
+    #[inline]
+    fn is_active(&self, k: usize) -> bool {
+        self.active_mask & (1 << k) != 0
+    }
+
+    /// Recomputes `active_mask` after slots were started or stopped.
+    fn refresh_mask(&mut self) {
+        self.active_mask = self
+            .slots
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.active)
+            .fold(0, |m, (k, _)| m | (1 << k));
+    }
+
     /// Marks the layer unsampled this update (weight 0).
     pub(crate) fn skip(&mut self) {
         for slot in &mut self.slots {
@@ -457,6 +476,7 @@ impl Layer {
         s.order = self.started;
         self.target = Some(0);
         self.fade = None;
+        self.refresh_mask();
         prime_root(rig, &mut self.slots[0].state, scratch);
         Ok(())
     }
@@ -557,6 +577,7 @@ impl Layer {
             curve: transition.curve,
             target: free,
         });
+        self.refresh_mask();
         Ok(())
     }
 
@@ -583,7 +604,7 @@ impl Layer {
         let mut order = [None; MAX_SLOTS];
         let mut n = 0;
         for (k, s) in self.slots.iter().enumerate() {
-            if s.active && s.weight > 0.0 {
+            if self.is_active(k) && s.weight > 0.0 {
                 order[n] = Some(k);
                 n += 1;
             }
@@ -611,7 +632,7 @@ impl Layer {
     fn group_rate_at(&self, t: f64, cycles: &[f64; MAX_SLOTS]) -> f64 {
         let (mut w, mut wc) = (0.0, 0.0);
         for (k, (s, &cycle)) in self.slots.iter().zip(cycles).enumerate() {
-            if s.active && s.grouped {
+            if self.is_active(k) && s.grouped {
                 let wk = f64::from(self.slot_weight_at(k, t));
                 w += wk;
                 wc += wk * cycle;
@@ -632,7 +653,7 @@ impl Layer {
         if f.curve != FadeCurve::Linear || b <= a {
             return None;
         }
-        let mut grouped = (0..MAX_SLOTS).filter(|&k| self.slots[k].active && self.slots[k].grouped);
+        let mut grouped = (0..MAX_SLOTS).filter(|&k| self.is_active(k) && self.slots[k].grouped);
         let (k0, k1) = (grouped.next()?, grouped.next()?);
         if grouped.next().is_some() {
             return None;
@@ -662,7 +683,7 @@ impl Layer {
     fn group_cycles(&self, rig: &Rig, t0: f64, t1: f64) -> f64 {
         let mut cycles = [f64::INFINITY; MAX_SLOTS];
         for (k, s) in self.slots.iter().enumerate() {
-            if s.active && s.grouped {
+            if self.is_active(k) && s.grouped {
                 cycles[k] = s.state.cycle_secs(rig);
             }
         }
@@ -703,13 +724,13 @@ impl Layer {
     ) {
         let dt = t1 - t0;
         self.weight_now = self.weight.at(t1);
-        let group = if self.slots.iter().any(|s| s.active && s.grouped) {
+        let group = if (0..MAX_SLOTS).any(|k| self.is_active(k) && self.slots[k].grouped) {
             self.group_cycles(rig, t0, t1)
         } else {
             0.0
         };
         for k in 0..MAX_SLOTS {
-            if !self.slots[k].active {
+            if !self.is_active(k) {
                 continue;
             }
             let weight_end = self.slot_weight_at(k, t1);
@@ -744,7 +765,7 @@ impl Layer {
         // Fade weights at t1; a finished fade leaves its target alone.
         if let Some(f) = self.fade {
             for k in 0..MAX_SLOTS {
-                if self.slots[k].active {
+                if self.is_active(k) {
                     self.slots[k].weight = self.slot_weight_at(k, t1);
                 }
             }
@@ -759,6 +780,7 @@ impl Layer {
                 s.base_weight = 1.0;
                 s.grouped = false;
                 self.fade = None;
+                self.refresh_mask();
             }
         }
     }
