@@ -65,6 +65,7 @@ pub struct ClipSource {
 /// An imported glTF file: the runtime model plus the mapping back to glTF indices.
 #[derive(Clone, Debug)]
 pub struct GltfAsset {
+    /// The runtime model: skeleton, meshes, skins and clips.
     pub model: Model,
     /// glTF node index → joint index.
     pub node_to_joint: Vec<JointIndex>,
@@ -74,6 +75,7 @@ pub struct GltfAsset {
     pub node_names: Vec<Option<String>>,
     /// Default scene index (`None` when the file has no scenes: then every root counts).
     pub scene: Option<usize>,
+    /// Number of scenes in the file.
     pub scene_count: usize,
     /// glTF node indices reachable from the default scene, ascending.
     pub scene_nodes: Vec<usize>,
@@ -83,6 +85,7 @@ pub struct GltfAsset {
     pub mesh_names: Vec<Option<String>>,
     /// Things imported with a caveat (unsupported extensions, non-unit keys, …).
     pub warnings: Vec<String>,
+    /// The file's `extensionsUsed` list, as written.
     pub extensions_used: Vec<String>,
 }
 

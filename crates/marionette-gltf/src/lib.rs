@@ -11,6 +11,8 @@
 //! required (Draco, meshopt) or a warning when merely used (`KHR_animation_pointer`
 //! channels are skipped, `EXT_mesh_gpu_instancing` draws the base mesh only).
 
+#![warn(missing_docs)]
+
 mod accessor;
 mod container;
 mod error;

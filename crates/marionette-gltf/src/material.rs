@@ -58,6 +58,7 @@ impl Default for PrimitiveMaterial {
 /// The materials of every primitive, indexed `[mesh][primitive]` like `Model::meshes`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Materials {
+    /// One material per primitive, indexed `[mesh][primitive]`.
     pub primitives: Vec<Vec<PrimitiveMaterial>>,
     /// Textures or coordinates that could not be used, and why.
     pub warnings: Vec<String>,
