@@ -21,6 +21,8 @@
 //! exists, [`AsepriteError::ImageMissing`] lists both. The atlas size is read from the
 //! PNG's header (IHDR) and must agree with `meta.size`; every frame must lie inside it.
 
+#![warn(missing_docs)]
+
 use marionette_core::sprite::{Direction, FrameTag, Rect, SpriteError, SpriteFrame, SpriteSheet};
 use serde::de::{MapAccess, SeqAccess, Visitor};
 use serde::{Deserialize, Deserializer, Serialize};
@@ -31,63 +33,116 @@ use std::path::{Path, PathBuf};
 /// or tag (index and name).
 #[derive(Debug, thiserror::Error)]
 pub enum AsepriteError {
+    /// The JSON file could not be read.
     #[error("{path}: cannot read: {source}")]
     Io {
+        /// The JSON file.
         path: PathBuf,
+        /// The underlying I/O error.
         source: std::io::Error,
     },
+    /// The text is not JSON, or not the shape Aseprite's exporter writes.
     #[error("{path}: malformed Aseprite JSON: {message}")]
-    Json { path: PathBuf, message: String },
+    Json {
+        /// The JSON file.
+        path: PathBuf,
+        /// The parser's message (with line and column).
+        message: String,
+    },
+    /// A frame has `"rotated": true`, which marionette does not support.
     #[error("{path}: frame {index} ('{name}'): rotated frames are not supported")]
     Rotated {
+        /// The JSON file.
         path: PathBuf,
+        /// Frame index, in file order.
         index: usize,
+        /// Frame name (`filename`).
         name: String,
     },
+    /// A frame tag's `direction` is not `forward`, `reverse`, `pingpong` or `pingpong_reverse`.
     #[error("{path}: tag {index} ('{name}'): unknown direction '{direction}' (expected forward, reverse, pingpong or pingpong_reverse)")]
     UnknownDirection {
+        /// The JSON file.
         path: PathBuf,
+        /// Tag index in `meta.frameTags`.
         index: usize,
+        /// Tag name.
         name: String,
+        /// The direction string as written.
         direction: String,
     },
+    /// A frame's `duration` is zero, negative or not finite.
     #[error("{path}: frame {index} ('{name}'): duration {duration_ms} ms must be finite and > 0")]
     BadDuration {
+        /// The JSON file.
         path: PathBuf,
+        /// Frame index, in file order.
         index: usize,
+        /// Frame name (`filename`).
         name: String,
+        /// The duration as written, in milliseconds.
         duration_ms: f64,
     },
+    /// `meta.image` exists neither as declared nor by file name beside the JSON.
     #[error("{path}: meta.image '{declared}' not found (tried {})", tried.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "))]
     ImageMissing {
+        /// The JSON file.
         path: PathBuf,
+        /// `meta.image` as written.
         declared: String,
+        /// The paths tried, in order (declared path, then JSON folder + file name).
         tried: Vec<PathBuf>,
     },
+    /// `meta.image` is not a safe relative path (absolute, URI, backslash, `..`), resolves outside
+    /// the asset root (e.g. via a symlink), or its header cannot be read.
     #[error("{path}: meta.image '{declared}' refused: {reason}")]
     ImageRefused {
+        /// The JSON file.
         path: PathBuf,
+        /// `meta.image` as written.
         declared: String,
+        /// Why it was refused.
         reason: String,
     },
+    /// Neither `meta.image` nor `meta.size` is present, so the atlas size is unknown.
     #[error("{path}: no meta.image and no meta.size: the atlas size is unknown")]
-    NoImageSize { path: PathBuf },
+    NoImageSize {
+        /// The JSON file.
+        path: PathBuf,
+    },
+    /// The image file does not start with a valid PNG signature and IHDR chunk.
     #[error("{image}: not a PNG file ({reason})")]
     NotPng {
+        /// The image file that was read.
         image: PathBuf,
+        /// What is wrong with its header.
         reason: &'static str,
     },
+    /// `meta.size` disagrees with the PNG's dimensions.
     #[error("{path}: meta.size {meta_w}x{meta_h} px disagrees with the image {image} ({png_w}x{png_h} px)")]
     SizeMismatch {
+        /// The JSON file.
         path: PathBuf,
+        /// The image file that was read.
         image: PathBuf,
+        /// `meta.size.w`, pixels.
         meta_w: u32,
+        /// `meta.size.h`, pixels.
         meta_h: u32,
+        /// PNG width from IHDR, pixels.
         png_w: u32,
+        /// PNG height from IHDR, pixels.
         png_h: u32,
     },
+    /// The frames and tags were read but `marionette-core` rejected the sheet (e.g. a frame
+    /// outside the atlas, a tag range past the last frame).
     #[error("{path}: {source}")]
-    Sheet { path: PathBuf, source: SpriteError },
+    Sheet {
+        /// The JSON file.
+        path: PathBuf,
+        /// Why the sheet was rejected.
+        source: SpriteError,
+    },
 }
 
 /// Which `frames` layout the file used.
@@ -102,14 +157,17 @@ pub enum Layout {
 /// A loaded Aseprite sheet.
 #[derive(Clone, Debug)]
 pub struct AsepriteSheet {
+    /// The runtime sprite sheet (durations in seconds).
     pub sheet: SpriteSheet,
+    /// Which `frames` layout the file used ([`to_json`] always writes [`Layout::Array`]).
     pub layout: Layout,
     /// `meta.image` as written in the file.
     pub image_declared: Option<String>,
     /// The image file actually found (`None` for [`parse_str`] without an image).
     pub image_path: Option<PathBuf>,
-    /// `meta.app` and `meta.version`.
+    /// `meta.app`: the exporting application, as written (Aseprite writes its web address).
     pub app: Option<String>,
+    /// `meta.version`: the exporting application's version, as written.
     pub version: Option<String>,
     /// Notes about recoverable oddities (e.g. the image found by file name only).
     pub warnings: Vec<String>,
