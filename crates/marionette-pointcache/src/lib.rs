@@ -20,6 +20,8 @@
 //! Every count is checked against the file size before anything is allocated; bad input is
 //! a [`PointCacheError`] naming the file part, never a panic.
 
+#![warn(missing_docs)]
+
 use marionette_core::glam::Vec3;
 use marionette_core::vertex_cache::{VertexCache, VertexCacheError};
 use std::path::Path;
@@ -27,53 +29,91 @@ use std::path::Path;
 /// Why a point-cache file was rejected.
 #[derive(Debug, thiserror::Error)]
 pub enum PointCacheError {
+    /// The file could not be read ([`load_mdd`], [`load_pc2`]) or written ([`save_pc2`]).
     #[error("cannot read {path}: {source}")]
     Io {
+        /// The file's path, as given.
         path: String,
+        /// The underlying I/O error.
         source: std::io::Error,
     },
+    /// The file ends before a part its header promises.
     #[error("{format}: file is {got} bytes, too short for the {what} ({needed} bytes needed)")]
     Truncated {
+        /// `"MDD"` or `"PC2"`.
         format: &'static str,
+        /// The file part that does not fit (header, frame times, positions).
         what: &'static str,
+        /// Bytes that part needs the file to have.
         needed: u64,
+        /// Bytes the file has.
         got: u64,
     },
+    /// A header count is zero or negative, or (when writing) does not fit the format's `i32`.
     #[error("{format}: {what} is {value}, must be > 0")]
     BadCount {
+        /// `"MDD"` or `"PC2"`.
         format: &'static str,
+        /// Which count (frame, vertex or sample count).
         what: &'static str,
+        /// The value read (or, when writing, the count that does not fit).
         value: i64,
     },
+    /// The file size does not match the header: PC2 must match exactly; MDD may only have
+    /// whole extra frames after the declared ones.
     #[error("{format}: header declares {frames} frames x {vertices} vertices = {expected} bytes, but the file is {got} bytes")]
     SizeMismatch {
+        /// `"MDD"` or `"PC2"`.
         format: &'static str,
+        /// Frames (MDD) or samples (PC2) the header declares.
         frames: u64,
+        /// Vertices the header declares.
         vertices: u64,
+        /// File size, in bytes, the header implies.
         expected: u64,
+        /// Actual file size, bytes.
         got: u64,
     },
+    /// The header declares more than [`MAX_POSITIONS`] positions.
     #[error("{format}: header declares {frames} frames x {vertices} vertices, more than the limit of {limit} positions (the file is {got} bytes)")]
     TooLarge {
+        /// `"MDD"` or `"PC2"`.
         format: &'static str,
+        /// Frames (MDD) or samples (PC2) the header declares.
         frames: u64,
+        /// Vertices the header declares.
         vertices: u64,
+        /// [`MAX_POSITIONS`].
         limit: u64,
+        /// Actual file size, bytes.
         got: u64,
     },
+    /// A PC2 file does not start with `"POINTCACHE2\0"`.
     #[error("PC2: bad signature {found:?} (expected \"POINTCACHE2\\0\")")]
-    BadMagic { found: String },
+    BadMagic {
+        /// The first 12 bytes, decoded lossily as UTF-8.
+        found: String,
+    },
+    /// A PC2 header version other than 1; holds the version read.
     #[error("PC2: unsupported version {0} (expected 1)")]
     BadVersion(i32),
+    /// A PC2 start frame is not finite, or its sample rate is not finite and > 0.
     #[error("PC2: {what} {value} must be finite{}", if *.positive { " and > 0" } else { "" })]
     BadHeaderValue {
+        /// `"start frame"` or `"sample rate"`.
         what: &'static str,
+        /// The value read.
         value: f32,
+        /// Whether the value must also be > 0 (sample rate).
         positive: bool,
     },
+    /// The data does not make a valid [`VertexCache`] (times not increasing, non-finite
+    /// positions, bad frame rate, positions not a whole number of frames).
     #[error("{format}: {source}")]
     Cache {
+        /// `"MDD"` or `"PC2"`.
         format: &'static str,
+        /// Why the cache was rejected.
         source: VertexCacheError,
     },
 }
@@ -87,11 +127,13 @@ pub const MAX_POSITIONS: u64 = 1 << 32;
 pub struct Mdd {
     /// Frame time of each declared frame, seconds, as stored.
     pub frame_times_secs: Vec<f32>,
+    /// Vertices per frame.
     pub vertex_count: usize,
     /// `frames × vertices` positions, frame major.
     pub positions: Vec<Vec3>,
     /// Bytes after the declared frames (ignored; a whole number of frames).
     pub trailing_bytes: u64,
+    /// Notes about recoverable oddities (e.g. ignored extra frames).
     pub warnings: Vec<String>,
 }
 
@@ -233,6 +275,7 @@ pub fn read_mdd(b: &[u8]) -> Result<Mdd, PointCacheError> {
 /// A PC2 (POINTCACHE2) cache.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pc2 {
+    /// Vertices per sample.
     pub vertex_count: usize,
     /// Scene frame of the first sample.
     pub start_frame: f32,
