@@ -41,6 +41,8 @@
 //! like a flat one. Every failure is a [`BvhError`] that names the line; nothing panics on
 //! input, and a lying `Frames:` header cannot make the parser reserve unbounded memory.
 
+#![warn(missing_docs)]
+
 use glam::{DQuat, DVec3, Quat, Vec3};
 use marionette_core::{
     Clip, ClipError, Interpolation, JointDef, Model, ModelError, RotationTrack, Skeleton,
@@ -51,11 +53,17 @@ use std::path::Path;
 /// One animation channel of a joint, as named in `CHANNELS`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Channel {
+    /// Translation along X, in the file's units (added to `OFFSET`).
     Xposition,
+    /// Translation along Y, in the file's units (added to `OFFSET`).
     Yposition,
+    /// Translation along Z, in the file's units (added to `OFFSET`).
     Zposition,
+    /// Rotation about X, degrees.
     Xrotation,
+    /// Rotation about Y, degrees.
     Yrotation,
+    /// Rotation about Z, degrees.
     Zrotation,
 }
 
@@ -110,92 +118,188 @@ impl Channel {
 /// Why a BVH file was rejected. Every variant says where (1-based line number).
 #[derive(Debug, thiserror::Error)]
 pub enum BvhError {
+    /// The file could not be read.
     #[error("cannot read {path}: {source}")]
     Io {
+        /// The file's path, as given.
         path: String,
+        /// The underlying I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// The file contains bytes that are not UTF-8.
     #[error("line {line}: the file is not valid UTF-8")]
-    NotUtf8 { line: usize },
+    NotUtf8 {
+        /// 1-based line number of the first invalid byte.
+        line: usize,
+    },
+    /// The file ends before something the grammar requires.
     #[error("line {line}: the file ends early: expected {expected}")]
-    Truncated { line: usize, expected: String },
+    Truncated {
+        /// 1-based line number.
+        line: usize,
+        /// What was expected next.
+        expected: String,
+    },
+    /// A token other than the one the grammar requires (keyword, brace, name).
     #[error("line {line}: expected {expected}, found '{found}'")]
     Unexpected {
+        /// 1-based line number.
         line: usize,
+        /// What was expected.
         expected: String,
+        /// The token found instead.
         found: String,
     },
+    /// A token where a number belongs does not parse as one.
     #[error("line {line}: {what} '{token}' is not a number")]
     NotANumber {
+        /// 1-based line number.
         line: usize,
+        /// What the number is (e.g. `OFFSET`, `Frame Time`, a channel value).
         what: String,
+        /// The token as written.
         token: String,
     },
+    /// A number parses but is infinite or NaN.
     #[error("line {line}: {what} '{token}' is not finite")]
     NonFinite {
+        /// 1-based line number.
         line: usize,
+        /// What the number is (e.g. `OFFSET`, `Frame Time`, a channel value).
         what: String,
+        /// The token as written.
         token: String,
     },
+    /// A `CHANNELS` entry is not one of the six channel names.
     #[error("line {line}: '{token}' is not a channel name (Xposition … Zrotation)")]
-    UnknownChannel { line: usize, token: String },
+    UnknownChannel {
+        /// 1-based line number.
+        line: usize,
+        /// The token as written.
+        token: String,
+    },
+    /// The `CHANNELS` count is not a whole number from 0 to `max`.
     #[error("line {line}: CHANNELS count '{token}' is not a count from 0 to {max}")]
     BadChannelCount {
+        /// 1-based line number.
         line: usize,
+        /// The count as written.
         token: String,
+        /// Largest count accepted.
         max: usize,
     },
+    /// A `ROOT` or `JOINT` line has no name after the keyword.
     #[error("line {line}: {what} without a name")]
-    MissingName { line: usize, what: &'static str },
+    MissingName {
+        /// 1-based line number.
+        line: usize,
+        /// The keyword (`ROOT` or `JOINT`).
+        what: &'static str,
+    },
+    /// A joint's block closes without an `OFFSET`.
     #[error("line {line}: joint '{joint}' has no OFFSET")]
-    MissingOffset { line: usize, joint: String },
+    MissingOffset {
+        /// 1-based line number.
+        line: usize,
+        /// Name of the joint concerned.
+        joint: String,
+    },
+    /// A joint has a second `OFFSET` or `CHANNELS`.
     #[error("line {line}: joint '{joint}' has a second {what}")]
     Duplicate {
+        /// 1-based line number.
         line: usize,
+        /// Name of the joint concerned.
         joint: String,
+        /// What is repeated (`OFFSET` or `CHANNELS`).
         what: &'static str,
     },
+    /// An `End Site` contains something other than an `OFFSET` (child joints, another
+    /// End Site, `CHANNELS`).
     #[error("line {line}: End Site of '{joint}' cannot have {what}")]
     EndSiteContent {
+        /// 1-based line number.
         line: usize,
+        /// Name of the joint that owns the End Site.
         joint: String,
+        /// What the End Site wrongly contains.
         what: &'static str,
     },
+    /// `HIERARCHY` is followed by `MOTION` (or the end) without any `ROOT`.
     #[error("line {line}: HIERARCHY has no joints")]
-    NoJoints { line: usize },
+    NoJoints {
+        /// 1-based line number.
+        line: usize,
+    },
+    /// The `Frames:` count is not a whole non-negative number.
     #[error("line {line}: Frames count '{token}' is not a whole number")]
-    BadFrameCount { line: usize, token: String },
+    BadFrameCount {
+        /// 1-based line number.
+        line: usize,
+        /// The count as written.
+        token: String,
+    },
+    /// `Frames:` declares more values than the rest of the file could hold (or more than
+    /// 16 777 216 frames): refused before reserving memory.
     #[error("line {line}: Frames declares {declared} frames of {channels} channels, but the file has only {remaining} bytes (each value takes at least 2; at most 16777216 frames)")]
     TooManyFrames {
+        /// 1-based line number.
         line: usize,
+        /// Frame count the header declares.
         declared: usize,
+        /// Channels per frame, summed over all joints.
         channels: usize,
+        /// Bytes left in the file after the header.
         remaining: u64,
     },
+    /// `Frame Time:` is not finite or not within 1e-6 ..= 3600 seconds.
     #[error("line {line}: Frame Time {value} s must be finite and between 1e-6 and 3600 s")]
-    BadFrameTime { line: usize, value: f64 },
+    BadFrameTime {
+        /// 1-based line number.
+        line: usize,
+        /// The frame time read, seconds.
+        value: f64,
+    },
+    /// A motion row has a different number of values than the hierarchy's channels.
     #[error(
         "line {line}: frame {frame} has {got} values, but the hierarchy declares {expected} channels"
     )]
     RowWidth {
+        /// 1-based line number.
         line: usize,
+        /// 0-based frame index of the row.
         frame: usize,
+        /// Channels the hierarchy declares.
         expected: usize,
+        /// Values found on the row.
         got: usize,
     },
+    /// The file ends before `Frames:` rows have been read.
     #[error("line {line}: Frames declares {declared} frames, but only {found} rows follow")]
     MissingFrames {
+        /// 1-based line number.
         line: usize,
+        /// Frame count the header declares.
         declared: usize,
+        /// Rows actually present.
         found: usize,
     },
+    /// More motion rows follow than `Frames:` declares.
     #[error("line {line}: more motion rows than the {declared} frames that Frames declares")]
-    ExtraFrames { line: usize, declared: usize },
+    ExtraFrames {
+        /// 1-based line number of the first extra row.
+        line: usize,
+        /// Frame count the header declares.
+        declared: usize,
+    },
+    /// `marionette-core` rejected the skeleton built from the hierarchy.
     #[error("BVH skeleton: {0}")]
     Skeleton(#[from] SkeletonError),
+    /// `marionette-core` rejected the clip built from the motion.
     #[error("BVH clip: {0}")]
     Clip(#[from] ClipError),
+    /// `marionette-core` rejected the assembled model.
     #[error("BVH model: {0}")]
     Model(#[from] ModelError),
 }
