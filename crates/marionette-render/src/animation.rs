@@ -12,11 +12,13 @@ use marionette_gltf::Materials;
 /// How to frame and decorate a clip.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FrameOptions {
-    /// Frame size, pixels.
+    /// Frame width, pixels.
     pub width: u32,
+    /// Frame height, pixels.
     pub height: u32,
-    /// Orbit angles, degrees (see [`Camera`]).
+    /// Orbit yaw about +Y, degrees (see [`Camera`]).
     pub yaw_deg: f32,
+    /// Orbit pitch above the horizon, degrees (see [`Camera`]).
     pub pitch_deg: f32,
     /// Camera distance, in the model's units; `None` frames the animated bounds of the whole
     /// clip.

@@ -7,7 +7,9 @@ use marionette_core::{Model, PoseBuffers, SamplingContext};
 /// Axis-aligned bounds in model space (metres).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Aabb {
+    /// Smallest x, y, z of any point added.
     pub min: Vec3,
+    /// Largest x, y, z of any point added.
     pub max: Vec3,
 }
 
@@ -32,6 +34,7 @@ impl Aabb {
         self.min.x > self.max.x
     }
 
+    /// Midpoint of `min` and `max` (not finite when empty).
     #[must_use]
     pub fn center(&self) -> Vec3 {
         (self.min + self.max) * 0.5
@@ -99,8 +102,11 @@ pub fn clip_bounds(model: &Model, clip: Option<usize>, samples: usize) -> Aabb {
 /// from the horizon (positive looks down on the model), both in degrees.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
+    /// The point orbited and looked at (model space).
     pub target: Vec3,
+    /// Yaw about +Y, degrees (0 looks down −Z from +Z).
     pub yaw_deg: f32,
+    /// Pitch up from the horizon, degrees (positive looks down on the model).
     pub pitch_deg: f32,
     /// Eye to target, metres.
     pub distance: f32,

@@ -18,7 +18,9 @@ const COMPUTE_WGSL: &str = include_str!("shaders/compute.wgsl");
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct OverlayVertex {
+    /// Model-space position (x, y, z).
     pub position: [f32; 3],
+    /// Linear RGBA, each in [0, 1].
     pub color: [f32; 4],
 }
 
@@ -41,7 +43,9 @@ pub(crate) struct Pipelines {
 /// The adapter is chosen automatically; `WGPU_BACKEND` (e.g. `vulkan`, `gl`) restricts the
 /// backends, `WGPU_ADAPTER_NAME` picks an adapter by name and `WGPU_POWER_PREF` its class.
 pub struct Gpu {
+    /// The wgpu device (for creating buffers, textures and pipelines).
     pub device: wgpu::Device,
+    /// The device's queue (for submitting work and uploads).
     pub queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
     pub(crate) pipelines: Pipelines,

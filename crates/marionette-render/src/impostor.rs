@@ -32,8 +32,9 @@ use std::path::Path;
 /// How the views are framed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ViewsOptions {
-    /// Cell size, pixels.
+    /// Cell width, pixels.
     pub width: u32,
+    /// Cell height, pixels.
     pub height: u32,
     /// Camera pitch above the horizon, degrees (the same for every view).
     pub pitch_deg: f32,
@@ -55,7 +56,9 @@ pub struct ImpostorFraming {
     pub pivot_px: [f32; 2],
     /// The orbit centre (model space).
     pub center: Vec3,
+    /// Eye to orbit centre, model units.
     pub camera_distance: f32,
+    /// Vertical field of view, degrees.
     pub fov_y_deg: f32,
 }
 
@@ -224,7 +227,9 @@ pub fn write_gif_delays(
 /// transparent canvas), their delays in hundredths of a second, and whether it loops.
 #[derive(Clone, Debug)]
 pub struct GifAnimation {
+    /// The frames, full-size RGBA, in display order.
     pub frames: Vec<Frame>,
+    /// Delay of each frame, hundredths of a second.
     pub delays_cs: Vec<u16>,
     /// `Some(n)`: repeats n more times (0 = plays once); `None`: forever.
     pub repeat: Option<u16>,

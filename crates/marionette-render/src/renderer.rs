@@ -10,8 +10,11 @@ use wgpu::util::DeviceExt;
 /// A rendered picture: `width × height` pixels, RGBA8 (sRGB), rows top to bottom.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Frame {
+    /// Width, pixels.
     pub width: u32,
+    /// Height, pixels.
     pub height: u32,
+    /// `width × height × 4` bytes, RGBA8 (sRGB), rows top to bottom.
     pub rgba: Vec<u8>,
 }
 
@@ -32,6 +35,7 @@ impl Frame {
 /// How a frame is drawn.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct View {
+    /// The orbit camera the frame is seen from.
     pub camera: Camera,
     /// Clear colour, linear RGBA.
     pub background: [f64; 4],

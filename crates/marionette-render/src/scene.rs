@@ -54,7 +54,9 @@ pub(crate) struct Draw {
 /// Skinned and morphed positions and normals of one primitive, read back from the GPU.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DeformedPrimitive {
+    /// Index of the mesh instance in `Model::instances`.
     pub instance: usize,
+    /// Primitive index within that instance's mesh.
     pub primitive: usize,
     /// Model-space positions (metres).
     pub positions: Vec<Vec3>,
