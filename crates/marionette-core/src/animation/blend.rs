@@ -43,30 +43,54 @@ use glam::{Quat, Vec3, Vec4};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BlendError {
     #[error("{what} {index}: weight {weight} is not finite")]
+    /// A layer weight is NaN or infinite.
     WeightNotFinite {
+        /// Which list the layer is in (`"blend layer"` or `"additive layer"`).
         what: &'static str,
+        /// Index of the layer in that list.
         index: usize,
+        /// The weight given.
         weight: f32,
     },
     #[error("{what} {index}: weight {weight} is negative")]
+    /// A blend layer weight is negative (only additive layers may be).
     NegativeWeight {
+        /// Which list the layer is in (`"blend layer"`).
         what: &'static str,
+        /// Index of the layer in that list.
         index: usize,
+        /// The weight given.
         weight: f32,
     },
     #[error("joint mask: joint {joint} weight {weight} must be finite and in [0, 1]")]
-    BadMaskWeight { joint: usize, weight: f32 },
+    /// A joint-mask weight is not finite or outside [0, 1].
+    BadMaskWeight {
+        /// Joint index.
+        joint: usize,
+        /// The weight given.
+        weight: f32,
+    },
     #[error("lerp weight {0} must be finite and in [0, 1]")]
+    /// The `lerp` weight is not finite or outside [0, 1]; holds the weight.
     BadLerpWeight(f32),
     #[error("unknown joint '{0}'")]
+    /// No joint has this name (building a mask from a subtree); holds the name.
     UnknownJoint(String),
     #[error(
         "joint {joint}: reference scale {scale} has a zero component, no difference can be taken"
     )]
-    ZeroReferenceScale { joint: usize, scale: Vec3 },
+    /// [`difference_pose`]: a reference joint's scale has a zero component, so `s / s_ref` is undefined.
+    ZeroReferenceScale {
+        /// Joint index.
+        joint: usize,
+        /// The reference scale.
+        scale: Vec3,
+    },
     #[error("blend threshold {0} must be finite and > 0")]
+    /// The blend threshold is not finite or not > 0; holds the threshold.
     BadThreshold(f32),
     #[error(transparent)]
+    /// A buffer is too small or an argument is invalid.
     Job(#[from] JobError),
 }
 
@@ -152,9 +176,11 @@ pub struct BlendLayer<'a> {
 /// scale `s ⊙ (1 + w·(Δs − 1))`. A delta of identity leaves the pose unchanged.
 #[derive(Clone, Copy, Debug)]
 pub struct AdditiveLayer<'a> {
+    /// Difference pose (see [`difference_pose`]), at least as many joints as the rest pose.
     pub delta: &'a [Transform],
     /// Finite; negative subtracts the delta.
     pub weight: f32,
+    /// Optional per-joint weights, multiplied with `weight`.
     pub mask: Option<&'a JointMask>,
 }
 
@@ -168,7 +194,9 @@ pub struct JointAccum {
 
 /// N-way weighted blend of local poses, then additive layers. See the module docs.
 pub struct BlendJob<'a> {
+    /// Weighted local poses, blended by normalized weight.
     pub layers: &'a [BlendLayer<'a>],
+    /// Difference poses added, in order, after the weighted blend.
     pub additive: &'a [AdditiveLayer<'a>],
     /// Rest pose: the joint count of the blend, and the fallback where weights vanish.
     pub rest: &'a [Transform],

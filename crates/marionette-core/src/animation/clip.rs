@@ -41,44 +41,85 @@ impl Interpolation {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ClipError {
     #[error("{track}: has no keys")]
-    NoKeys { track: String },
-    #[error("{track}: key {key} time {time} is not finite")]
-    NonFiniteTime {
+    /// A track has no keys.
+    NoKeys {
+        /// The track's label.
         track: String,
+    },
+    #[error("{track}: key {key} time {time} is not finite")]
+    /// A key time is NaN or infinite.
+    NonFiniteTime {
+        /// The track's label.
+        track: String,
+        /// Key index.
         key: usize,
+        /// The time given, seconds.
         time: f32,
     },
     #[error("{track}: key {key} time {time} is negative")]
+    /// A key time is below 0.
     NegativeTime {
+        /// The track's label.
         track: String,
+        /// Key index.
         key: usize,
+        /// The time given, seconds.
         time: f32,
     },
     #[error("{track}: key {key} time {time} is before key {prev} time {prev_time} (times must not decrease)")]
+    /// A key time is earlier than the one before it.
     DecreasingTime {
+        /// The track's label.
         track: String,
+        /// Key index.
         key: usize,
+        /// The key's time, seconds.
         time: f32,
+        /// Index of the previous key.
         prev: usize,
+        /// The previous key's time, seconds.
         prev_time: f32,
     },
     #[error("{track}: {keys} keys with {interpolation} need {expected} values, got {got}")]
+    /// The value count does not match keys × width × values per key (3 for CUBICSPLINE).
     ValueCount {
+        /// The track's label.
         track: String,
+        /// Number of keys.
         keys: usize,
+        /// The interpolation's glTF spelling.
         interpolation: &'static str,
+        /// Values required.
         expected: usize,
+        /// Values given.
         got: usize,
     },
     #[error("{track}: value {index} is not finite")]
-    NonFiniteValue { track: String, index: usize },
-    #[error("{track}: rotation key {index} has zero length")]
-    ZeroRotation { track: String, index: usize },
-    #[error("{track}: targets {what} {target}, but there are only {count}")]
-    TargetOutOfRange {
+    /// A value (or tangent) is NaN or infinite.
+    NonFiniteValue {
+        /// The track's label.
         track: String,
+        /// Index into the track's values.
+        index: usize,
+    },
+    #[error("{track}: rotation key {index} has zero length")]
+    /// A rotation value has zero length and cannot be normalized.
+    ZeroRotation {
+        /// The track's label.
+        track: String,
+        /// Index into the track's values.
+        index: usize,
+    },
+    #[error("{track}: targets {what} {target}, but there are only {count}")]
+    /// A track targets a joint or morph slot that does not exist.
+    TargetOutOfRange {
+        /// The track's label.
+        track: String,
+        /// `"joint"` or `"morph slot"`.
         what: &'static str,
+        /// The target index given.
         target: u32,
+        /// How many joints or morph slots there are.
         count: usize,
     },
 }
@@ -92,9 +133,13 @@ pub enum ClipError {
 pub struct Track<V> {
     /// Joint index (T/R/S tracks) or morph slot index (weight tracks).
     pub target: u32,
+    /// How values between keys are computed.
     pub interpolation: Interpolation,
+    /// Key times, clip-local seconds, non-negative and non-decreasing.
     pub times: Vec<f32>,
+    /// `width` values per key (`3 * width` for CUBICSPLINE: in-tangents, values, out-tangents).
     pub values: Vec<V>,
+    /// Values per key: 1 for translation/rotation/scale, the target count for morph weights.
     pub width: usize,
 }
 
@@ -107,7 +152,7 @@ pub type MorphWeightsTrack = Track<f32>;
 
 /// Values that a track can hold.
 pub trait TrackValue: Copy {
-    /// Component count, for error messages.
+    /// True when every component is finite.
     fn is_finite_value(&self) -> bool;
 }
 impl TrackValue for Vec3 {
@@ -247,12 +292,17 @@ impl RotationTrack {
 /// A keyframed clip: tracks for joint translation, rotation, scale and morph weights.
 #[derive(Clone, Debug, Default)]
 pub struct Clip {
+    /// The clip's name (e.g. the glTF animation name; may be empty).
     pub name: String,
     /// The last key time over all tracks (seconds).
     pub duration: f32,
+    /// Joint translation tracks (local space, model units).
     pub translations: Vec<Vec3Track>,
+    /// Joint rotation tracks (local space, unit quaternions).
     pub rotations: Vec<RotationTrack>,
+    /// Joint scale tracks (local space).
     pub scales: Vec<Vec3Track>,
+    /// Morph-weight tracks, one per morph slot.
     pub weights: Vec<MorphWeightsTrack>,
     /// Frame rate where the clip has one (BVH, or uniformly spaced keys), Hz.
     pub frame_rate_hz: Option<f32>,

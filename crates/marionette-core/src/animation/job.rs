@@ -5,13 +5,23 @@
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum JobError {
     #[error("{what}: needs at least {needed} elements, got {got}")]
+    /// A caller-owned buffer holds fewer elements than the job needs.
     BufferTooSmall {
+        /// Which buffer.
         what: &'static str,
+        /// Elements needed.
         needed: usize,
+        /// Elements it holds.
         got: usize,
     },
     #[error("{what}: {reason}")]
-    Invalid { what: &'static str, reason: String },
+    /// An argument is invalid (e.g. an index out of range, mismatched inputs).
+    Invalid {
+        /// The argument or job concerned.
+        what: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 /// Checks that a buffer holds at least `needed` elements.

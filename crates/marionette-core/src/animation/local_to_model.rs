@@ -12,6 +12,7 @@ pub use super::job::JobError;
 /// Roots are multiplied by `root` (usually identity: the scene root). The output slice is
 /// caller-owned and must hold at least `joint_count` matrices; nothing is allocated.
 pub struct LocalToModelJob<'a> {
+    /// The skeleton whose hierarchy is walked (parents before children).
     pub skeleton: &'a Skeleton,
     /// Local pose, one transform per joint.
     pub local: &'a [Transform],

@@ -313,7 +313,9 @@ pub(crate) fn sample_wide(track: &Track<f32>, t: f32, cursor: &mut u32, out: &mu
 /// [`crate::Model::rest_weights`]), as glTF requires. Times outside `[0, duration]` hold
 /// the first/last keys.
 pub struct SamplingJob<'a> {
+    /// The clip to sample.
     pub clip: &'a Clip,
+    /// Key cursors for this clip (one context per playing clip instance, reused across frames).
     pub context: &'a mut SamplingContext,
     /// Clip-local time, seconds. Must be finite.
     pub time: f32,

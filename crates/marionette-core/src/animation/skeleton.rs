@@ -18,6 +18,7 @@ pub const NO_PARENT: JointIndex = u32::MAX;
 /// Input to [`Skeleton::new`]: one joint, in any order.
 #[derive(Clone, Debug)]
 pub struct JointDef {
+    /// The joint's name (what lookups by name match).
     pub name: String,
     /// Index of the parent *in the input slice*, or `None` for a root.
     pub parent: Option<usize>,
@@ -29,22 +30,43 @@ pub struct JointDef {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SkeletonError {
     #[error("joint {joint} ('{name}'): parent index {parent} is out of range (there are {count} joints)")]
+    /// A joint's parent index is not a joint.
     ParentOutOfRange {
+        /// Joint index in the input slice.
         joint: usize,
+        /// Joint name.
         name: String,
+        /// The parent index given (input-slice index).
         parent: usize,
+        /// Number of joints.
         count: usize,
     },
     #[error("joint {joint} ('{name}') is part of a parent cycle: {path}")]
+    /// Following parents from a joint leads back to it.
     Cycle {
+        /// Joint index.
         joint: usize,
+        /// Joint name.
         name: String,
+        /// The cycle, as a chain of joints.
         path: String,
     },
     #[error("joint {joint} ('{name}'): rest pose has a non-finite value")]
-    NonFinite { joint: usize, name: String },
+    /// A joint's rest transform has a NaN or infinite component.
+    NonFinite {
+        /// Joint index.
+        joint: usize,
+        /// Joint name.
+        name: String,
+    },
     #[error("{count} joints exceed the limit of {max}")]
-    TooManyJoints { count: usize, max: usize },
+    /// More joints than the skeleton supports.
+    TooManyJoints {
+        /// Joints given.
+        count: usize,
+        /// The limit.
+        max: usize,
+    },
 }
 
 /// An immutable joint hierarchy. Every parent comes before its children.

@@ -8,8 +8,11 @@ use glam::{Mat4, Quat, Vec3};
 /// uniform scale is the common case and costs the same).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Transform {
+    /// Translation, in the model's units.
     pub translation: Vec3,
+    /// Rotation, a unit quaternion.
     pub rotation: Quat,
+    /// Scale per axis (1 = unscaled).
     pub scale: Vec3,
 }
 
