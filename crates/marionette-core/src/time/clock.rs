@@ -23,9 +23,21 @@
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum TimeError {
     #[error("{what}: {value} is not finite")]
-    NotFinite { what: &'static str, value: f64 },
+    /// A time value is NaN or infinite.
+    NotFinite {
+        /// Which value (e.g. a step or scale).
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
     #[error("{what}: {value} is negative")]
-    Negative { what: &'static str, value: f64 },
+    /// A time value that must be >= 0 is negative (master clock scale or step).
+    Negative {
+        /// Which value (e.g. `"master clock step"`).
+        what: &'static str,
+        /// The value given.
+        value: f64,
+    },
 }
 
 /// Checks that a time or step is finite.

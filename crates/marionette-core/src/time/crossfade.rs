@@ -48,12 +48,16 @@ impl std::str::FromStr for FadeCurve {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CrossFadeError {
     #[error("cross-fade duration {0} must be finite and >= 0")]
+    /// The fade duration is not finite or negative; holds the duration, seconds.
     BadDuration(f64),
     #[error("unknown fade curve '{0}' (expected linear or smoothstep)")]
+    /// A fade curve name other than `linear` or `smoothstep`; holds the name.
     UnknownCurve(String),
     #[error(transparent)]
+    /// A clock time or step was rejected.
     Time(#[from] TimeError),
     #[error(transparent)]
+    /// A playback of one side of the fade was rejected.
     Playback(#[from] PlaybackError),
 }
 

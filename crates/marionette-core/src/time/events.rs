@@ -21,6 +21,7 @@ use crate::playback::{Playback, PlaybackError};
 /// One event on a clip's local timeline.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ClipEvent {
+    /// The event's name, reported when it fires.
     pub name: String,
     /// Clip-local time, seconds, in `[0, duration]`.
     pub time_secs: f64,
@@ -30,25 +31,42 @@ pub struct ClipEvent {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EventError {
     #[error("event {index} ('{name}'): time {time_secs} is not finite")]
+    /// An event time is NaN or infinite.
     TimeNotFinite {
+        /// Event index in the track.
         index: usize,
+        /// Event name.
         name: String,
+        /// The time given, seconds.
         time_secs: f64,
     },
     #[error(
         "event {index} ('{name}'): time {time_secs} s is outside the clip [0, {duration_secs}] s"
     )]
+    /// An event time lies outside `[0, duration]`.
     OutOfClip {
+        /// Event index in the track.
         index: usize,
+        /// Event name.
         name: String,
+        /// The time given, seconds.
         time_secs: f64,
+        /// The clip duration, seconds.
         duration_secs: f64,
     },
     #[error("clip duration {0} must be finite and >= 0")]
+    /// The clip duration is not finite or negative; holds it, seconds.
     BadDuration(f64),
     #[error("step spans {passes} passes, more than the limit of {limit}")]
-    TooManyPasses { passes: f64, limit: u64 },
+    /// A query step would cross more clip passes than the limit (a huge step on a short clip).
+    TooManyPasses {
+        /// Passes the step spans.
+        passes: f64,
+        /// The most passes one query may cover.
+        limit: u64,
+    },
     #[error(transparent)]
+    /// The playback the query uses was rejected.
     Playback(#[from] PlaybackError),
 }
 

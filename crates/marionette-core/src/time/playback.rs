@@ -65,18 +65,25 @@ impl std::str::FromStr for LoopMode {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlaybackError {
     #[error("playback rate {0} is not finite")]
+    /// The playback rate is NaN or infinite; holds it.
     RateNotFinite(f64),
     #[error("playback start time {0} is not finite")]
+    /// The start time is NaN or infinite; holds it, seconds.
     StartNotFinite(f64),
     #[error("clip duration {0} must be finite and >= 0")]
+    /// The clip duration is not finite or negative; holds it, seconds.
     BadDuration(f64),
     #[error("loop count must be at least 1")]
+    /// A loop count of 0 (a clip plays at least once).
     ZeroLoopCount,
     #[error("unknown loop mode '{0}' (expected once, repeat or pingpong)")]
+    /// A loop mode name other than `once`, `repeat` or `pingpong`; holds the name.
     UnknownLoopMode(String),
     #[error("normalized time {0} is not finite")]
+    /// A normalized time is NaN or infinite; holds it.
     RatioNotFinite(f64),
     #[error(transparent)]
+    /// A clock time or step was rejected.
     Time(#[from] TimeError),
 }
 

@@ -30,24 +30,49 @@ use crate::transform::Transform;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SyncError {
     #[error("sync member {index}: weight {weight} must be finite and >= 0")]
-    BadWeight { index: usize, weight: f32 },
+    /// A member weight is not finite or negative.
+    BadWeight {
+        /// Member index.
+        index: usize,
+        /// The weight given.
+        weight: f32,
+    },
     #[error("sync member {index}: duration {duration_secs} must be finite and > 0")]
-    BadDuration { index: usize, duration_secs: f64 },
+    /// A member clip duration is not finite or not > 0.
+    BadDuration {
+        /// Member index.
+        index: usize,
+        /// The duration given, seconds.
+        duration_secs: f64,
+    },
     #[error("sync group: {weights} weights for {members} members")]
-    CountMismatch { weights: usize, members: usize },
+    /// The number of weights (or contexts, poses) does not match the number of members.
+    CountMismatch {
+        /// Weights given.
+        weights: usize,
+        /// Members (clips) in the group.
+        members: usize,
+    },
     #[error("sync group: the weights sum to 0")]
+    /// Every member weight is 0, so the group has no cycle length.
     ZeroTotalWeight,
     #[error("sync markers: {0}")]
+    /// Sync markers are invalid (bad clip duration, no markers, a time outside the clip, two at one time, or members whose markers do not follow one cycle).
     Markers(String),
     #[error("blend space: {0}")]
+    /// A blend space is invalid (no clips, a non-finite parameter, or two clips at one parameter).
     Space(String),
     #[error("blend space parameter {0} is not finite")]
+    /// The blend-space parameter is NaN or infinite; holds it.
     ParameterNotFinite(f32),
     #[error(transparent)]
+    /// A clock time or step was rejected.
     Time(#[from] TimeError),
     #[error(transparent)]
+    /// The blend of the sampled poses was rejected.
     Blend(#[from] BlendError),
     #[error(transparent)]
+    /// Sampling a clip was rejected (buffers too small, targets out of range).
     Job(#[from] JobError),
 }
 
@@ -414,17 +439,25 @@ impl BlendSpace1D {
 /// blended with `weights` by a [`BlendJob`]. Morph weights are sampled into `morph_weights`
 /// (scratch; not blended).
 pub struct SyncedBlendJob<'a> {
+    /// The clips, one per member.
     pub clips: &'a [&'a Clip],
+    /// Blend weight of each clip (>= 0); clips of weight 0 are not sampled.
     pub weights: &'a [f32],
     /// Shared normalized time, `[0, 1]`.
     pub ratio: f64,
+    /// One sampling context per clip.
     pub contexts: &'a mut [SamplingContext],
     /// One scratch pose per clip, each at least as long as `rest`.
     pub poses: &'a mut [Vec<Transform>],
+    /// Rest pose: the joint count, and what each clip is sampled over.
     pub rest: &'a [Transform],
+    /// Morph weights scratch, laid out by `weight_offsets` (sampled, not blended).
     pub morph_weights: &'a mut [f32],
+    /// Morph-slot offsets into `morph_weights` (one per slot).
     pub weight_offsets: &'a [u32],
+    /// Blend scratch, one per joint.
     pub scratch: &'a mut [JointAccum],
+    /// The blended local pose, at least as long as `rest`.
     pub output: &'a mut [Transform],
 }
 
