@@ -11,8 +11,11 @@ use glam::Vec3;
 #[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]
 pub struct Influences {
+    /// Influences per vertex (e.g. 4 for one glTF `JOINTS_0`/`WEIGHTS_0` set).
     pub per_vertex: usize,
+    /// `per_vertex` skin joint numbers per vertex, sorted by decreasing weight.
     pub joints: Vec<u16>,
+    /// `per_vertex` weights per vertex, summing to 1, in decreasing order.
     pub weights: Vec<f32>,
     /// How many vertices had weights that did not sum to 1 (±1e-3) and were renormalized.
     pub renormalized_vertices: usize,
@@ -27,19 +30,33 @@ pub struct Influences {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InfluenceError {
     #[error("vertex {vertex}: joint index {joint} is past the skin's {joint_count} joints")]
+    /// A joint number is not below the skin's joint count.
     JointOutOfRange {
+        /// Vertex index.
         vertex: usize,
+        /// The joint number given.
         joint: u16,
+        /// Joints in the skin.
         joint_count: usize,
     },
     #[error("vertex {vertex}: weight {weight} is not a finite non-negative number")]
-    BadWeight { vertex: usize, weight: f32 },
+    /// A weight is negative, NaN or infinite.
+    BadWeight {
+        /// Vertex index.
+        vertex: usize,
+        /// The weight given.
+        weight: f32,
+    },
     #[error(
         "{joints} joint indices and {weights} weights do not make whole vertices of {per_vertex}"
     )]
+    /// `per_vertex` is 0, the joint and weight arrays differ in length, or they do not make whole vertices.
     Shape {
+        /// Joint numbers given.
         joints: usize,
+        /// Weights given.
         weights: usize,
+        /// Influences per vertex.
         per_vertex: usize,
     },
 }
@@ -141,7 +158,9 @@ impl Influences {
 /// One morph target: per-vertex deltas (either may be absent, meaning zero).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct MorphTarget {
+    /// Per-vertex position offsets, bind space (`None`: all zero).
     pub position_deltas: Option<Vec<Vec3>>,
+    /// Per-vertex normal offsets (`None`: all zero).
     pub normal_deltas: Option<Vec<Vec3>>,
 }
 
@@ -150,19 +169,24 @@ pub struct MorphTarget {
 pub struct Primitive {
     /// Bind-space (mesh-space) positions.
     pub positions: Vec<Vec3>,
+    /// Bind-space normals, one per vertex (`None` when the source had none).
     pub normals: Option<Vec<Vec3>>,
     /// Triangle (or line/point) indices; `None` means sequential.
     pub indices: Option<Vec<u32>>,
     /// glTF primitive mode (4 = triangles).
     pub mode: u32,
+    /// Skin joint influences (`None` for a rigid primitive).
     pub influences: Option<Influences>,
+    /// Morph targets, one per entry of the mesh's weight vector.
     pub morph_targets: Vec<MorphTarget>,
 }
 
 /// A mesh: primitives that share a morph-weight vector.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Mesh {
+    /// The mesh's name (may be empty).
     pub name: String,
+    /// The drawable primitives, drawn with the same morph weights.
     pub primitives: Vec<Primitive>,
     /// Default morph weights (one per target; empty without targets).
     pub default_weights: Vec<f32>,

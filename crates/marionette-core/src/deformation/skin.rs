@@ -13,6 +13,7 @@ use glam::{Mat3, Mat4, Vec3, Vec3A, Vec4};
 /// A skin: a view of some skeleton joints with their inverse bind matrices.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Skin {
+    /// The skin's name (may be empty), used in errors.
     pub name: String,
     /// Skeleton joint of each skin joint.
     pub joints: Vec<JointIndex>,
@@ -26,22 +27,41 @@ pub enum SkinError {
     #[error(
         "skin '{skin}': joint {index} refers to skeleton joint {joint}, but there are only {count}"
     )]
+    /// A skin joint refers to a joint that is not in the skeleton.
     JointOutOfRange {
+        /// The skin's name.
         skin: String,
+        /// Skin joint index.
         index: usize,
+        /// The skeleton joint it refers to.
         joint: JointIndex,
+        /// Joints in the skeleton.
         count: usize,
     },
     #[error("skin '{skin}': {matrices} inverse bind matrices for {joints} joints")]
+    /// The number of inverse bind matrices differs from the number of skin joints.
     MatrixCount {
+        /// The skin's name.
         skin: String,
+        /// Matrices given.
         matrices: usize,
+        /// Skin joints.
         joints: usize,
     },
     #[error("skin '{skin}': inverse bind matrix {index} is not finite")]
-    NonFinite { skin: String, index: usize },
+    /// An inverse bind matrix has a NaN or infinite element.
+    NonFinite {
+        /// The skin's name.
+        skin: String,
+        /// Skin joint index.
+        index: usize,
+    },
     #[error("skin '{skin}': has no joints")]
-    Empty { skin: String },
+    /// The skin lists no joints.
+    Empty {
+        /// The skin's name.
+        skin: String,
+    },
 }
 
 impl Skin {

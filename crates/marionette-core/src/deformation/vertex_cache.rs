@@ -20,34 +20,75 @@ use glam::Vec3;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum VertexCacheError {
     #[error("a point cache needs at least one frame and one vertex (got {frames} frames, {vertices} vertices)")]
-    Empty { frames: usize, vertices: usize },
-    #[error("{positions} positions are not {frames} frames x {vertices} vertices")]
-    Shape {
-        positions: usize,
+    /// No frames or no vertices.
+    Empty {
+        /// Frames given.
         frames: usize,
+        /// Vertices per frame given.
+        vertices: usize,
+    },
+    #[error("{positions} positions are not {frames} frames x {vertices} vertices")]
+    /// The position count is not `frames × vertices`.
+    Shape {
+        /// Positions given.
+        positions: usize,
+        /// Frames given.
+        frames: usize,
+        /// Vertices per frame given.
         vertices: usize,
     },
     #[error("frame {frame}: time {time_secs} s is not finite")]
-    TimeNotFinite { frame: usize, time_secs: f32 },
+    /// A frame time is NaN or infinite.
+    TimeNotFinite {
+        /// Frame index.
+        frame: usize,
+        /// The time given, seconds.
+        time_secs: f32,
+    },
     #[error(
         "frame {frame}: time {time_secs} s is not after the previous frame's {previous_secs} s"
     )]
+    /// A frame time is not strictly after the previous one.
     TimesNotIncreasing {
+        /// Frame index.
         frame: usize,
+        /// The frame's time, seconds.
         time_secs: f32,
+        /// The previous frame's time, seconds.
         previous_secs: f32,
     },
     #[error("frame {frame} vertex {vertex}: position is not finite")]
-    PositionNotFinite { frame: usize, vertex: usize },
+    /// A position is NaN or infinite.
+    PositionNotFinite {
+        /// Frame index.
+        frame: usize,
+        /// Vertex index.
+        vertex: usize,
+    },
     #[error("frame rate {0} Hz must be finite and > 0")]
+    /// [`VertexCache::uniform`]: the frame rate is not finite or not > 0; holds it, Hz.
     BadFrameRate(f32),
     #[error("the point cache has {cache} vertices but the mesh has {mesh}")]
-    VertexCountMismatch { cache: usize, mesh: usize },
+    /// [`VertexCache::check_primitive`]: the cache and the primitive have different vertex counts.
+    VertexCountMismatch {
+        /// Vertices in the cache.
+        cache: usize,
+        /// Vertices in the primitive.
+        mesh: usize,
+    },
     #[error("output holds {got} positions, the point cache needs {needed}")]
-    OutputSize { needed: usize, got: usize },
+    /// The output slice is not exactly [`VertexCache::vertex_count`] long.
+    OutputSize {
+        /// Positions required.
+        needed: usize,
+        /// Positions the slice holds.
+        got: usize,
+    },
     #[error("local time {0} s is not finite")]
+    /// The clip-local sample time is NaN or infinite; holds it, seconds.
     LocalTimeNotFinite(f64),
     #[error(transparent)]
+    /// The playback mapping the global time was rejected.
     Playback(#[from] PlaybackError),
 }
 
