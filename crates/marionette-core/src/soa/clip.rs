@@ -47,22 +47,43 @@ pub(crate) const CONSTANT: u32 = u32::MAX;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SoaClipError {
     #[error("clip '{clip}': a track targets joint {joint}, past the skeleton's {joints} joints")]
+    /// A track targets a joint the skeleton does not have.
     JointOutOfRange {
+        /// The clip's name.
         clip: String,
+        /// The joint index targeted.
         joint: u32,
+        /// Joints in the skeleton.
         joints: usize,
     },
     #[error("clip '{clip}': {samples} samples exceed the limit of {MAX_SOA_SAMPLES}")]
-    TooManySamples { clip: String, samples: usize },
-    #[error("clip '{clip}': {samples} samples × {joints} joints need {bytes} bytes, over the limit of {MAX_SOA_BYTES}")]
-    TooLarge {
+    /// The union of key times gives more than [`MAX_SOA_SAMPLES`] samples.
+    TooManySamples {
+        /// The clip's name.
         clip: String,
+        /// Samples the clip would need.
         samples: usize,
+    },
+    #[error("clip '{clip}': {samples} samples × {joints} joints need {bytes} bytes, over the limit of {MAX_SOA_BYTES}")]
+    /// The laid-out poses would exceed [`MAX_SOA_BYTES`].
+    TooLarge {
+        /// The clip's name.
+        clip: String,
+        /// Samples the clip would need.
+        samples: usize,
+        /// Joints in the skeleton.
         joints: usize,
+        /// Bytes the poses would take.
         bytes: usize,
     },
     #[error("clip '{clip}': duration {duration} s is not finite and non-negative")]
-    BadDuration { clip: String, duration: f32 },
+    /// The clip duration is NaN, infinite or negative.
+    BadDuration {
+        /// The clip's name.
+        clip: String,
+        /// The duration, seconds.
+        duration: f32,
+    },
 }
 
 /// How one group's rotations interpolate over one sample interval (same result as

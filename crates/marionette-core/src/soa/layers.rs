@@ -29,8 +29,11 @@ use glam::{BVec4A, Vec4};
 /// Running weighted sum of SoA poses (one accumulator group per pose group).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SoaAccum {
+    /// Σ weight · translation, per lane.
     pub translation: SoaVec3,
+    /// Σ weight · rotation per lane, each added in the hemisphere of the running sum (not normalized).
     pub rotation: SoaQuat,
+    /// Σ weight · scale, per lane.
     pub scale: SoaVec3,
     /// Σ of the lane weights added so far.
     pub weight: Vec4,

@@ -9,6 +9,7 @@ use glam::{Mat4, Vec4, Vec4Swizzles};
 
 /// [`crate::LocalToModelJob`] over an SoA local pose.
 pub struct SoaLocalToModelJob<'a> {
+    /// The skeleton whose hierarchy is walked (parents before children).
     pub skeleton: &'a Skeleton,
     /// Local pose, `group_count(joints)` groups.
     pub local: &'a [SoaTransform],

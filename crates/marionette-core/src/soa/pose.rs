@@ -22,8 +22,11 @@ pub const fn group_count(joints: usize) -> usize {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
 pub struct SoaVec3 {
+    /// X coordinate of each lane.
     pub x: Vec4,
+    /// Y coordinate of each lane.
     pub y: Vec4,
+    /// Z coordinate of each lane.
     pub z: Vec4,
 }
 
@@ -31,9 +34,13 @@ pub struct SoaVec3 {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
 pub struct SoaQuat {
+    /// X component of each lane's quaternion.
     pub x: Vec4,
+    /// Y component of each lane's quaternion.
     pub y: Vec4,
+    /// Z component of each lane's quaternion.
     pub z: Vec4,
+    /// W (scalar) component of each lane's quaternion.
     pub w: Vec4,
 }
 
@@ -41,8 +48,11 @@ pub struct SoaQuat {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
 pub struct SoaTransform {
+    /// Translation of each lane.
     pub translation: SoaVec3,
+    /// Rotation of each lane (unit quaternions).
     pub rotation: SoaQuat,
+    /// Scale of each lane.
     pub scale: SoaVec3,
 }
 

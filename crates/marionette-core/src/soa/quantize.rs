@@ -25,8 +25,9 @@ pub struct QuantizationReport {
     pub quantized: usize,
     /// Largest virtual-vertex error against the lossless layout, centimetres.
     pub max_error_cm: f32,
-    /// Bytes of the lossless and of the quantized layout.
+    /// Bytes of the lossless layout.
     pub lossless_bytes: usize,
+    /// Bytes of the quantized layout.
     pub bytes: usize,
 }
 

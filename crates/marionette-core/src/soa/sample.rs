@@ -15,6 +15,7 @@ use glam::Vec4;
 /// Samples a [`SoaClip`] at a clip-local time into an SoA pose (every joint of the
 /// skeleton: unanimated ones get the rest pose).
 pub struct SoaSamplingJob<'a> {
+    /// The clip to sample.
     pub clip: &'a SoaClip,
     /// This playing instance's cursor (4 bytes; reset with `SoaCursor::default()`).
     pub cursor: &'a mut SoaCursor,
