@@ -44,23 +44,55 @@ pub const MAX_JOINTS: u32 = 1 << 20;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FormatError {
     #[error("compressed clip: {got} bytes is shorter than the {needed}-byte {what}")]
+    /// The buffer ends before a part its header promises.
     Truncated {
+        /// The part that does not fit (header, track table, name, data block).
         what: &'static str,
+        /// Bytes that part needs.
         needed: usize,
+        /// Bytes the buffer has.
         got: usize,
     },
     #[error("compressed clip: bad magic {found:?} (expected \"MRNC\")")]
-    BadMagic { found: [u8; 4] },
+    /// The buffer does not start with `MRNC`.
+    BadMagic {
+        /// The first four bytes.
+        found: [u8; 4],
+    },
     #[error("compressed clip: version {found} is not supported (this build reads {supported})")]
-    Version { found: u16, supported: u16 },
+    /// A format version this build does not read.
+    Version {
+        /// The version in the header.
+        found: u16,
+        /// The newest version this build reads.
+        supported: u16,
+    },
     #[error("compressed clip: header says {declared} bytes, buffer has {actual}")]
-    Length { declared: usize, actual: usize },
+    /// The header's total length differs from the buffer's length.
+    Length {
+        /// Length in the header, bytes.
+        declared: usize,
+        /// Length of the buffer, bytes.
+        actual: usize,
+    },
     #[error(
         "compressed clip: checksum {stored:#010x} does not match the contents ({computed:#010x})"
     )]
-    Checksum { stored: u32, computed: u32 },
+    /// The FNV-1a checksum of bytes `16..total` differs from the stored one: the buffer is corrupted.
+    Checksum {
+        /// Checksum in the header.
+        stored: u32,
+        /// Checksum of the contents.
+        computed: u32,
+    },
     #[error("compressed clip: {what}: {reason}")]
-    Invalid { what: String, reason: String },
+    /// A field is out of range or inconsistent (e.g. a joint index, bit count, track count).
+    Invalid {
+        /// The field concerned.
+        what: String,
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 /// FNV-1a 32 over `bytes`.

@@ -53,32 +53,66 @@ const JOINT_FIXED: usize = 44;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ContainerError {
     #[error("compressed clip file: truncated in the {what} at byte {at}: needs {needed} bytes, the file has {got}")]
+    /// The file ends before a part its header or table promises.
     Truncated {
+        /// The part that does not fit.
         what: String,
+        /// Byte offset where that part starts.
         at: usize,
+        /// Bytes that part needs.
         needed: usize,
+        /// Bytes the file has.
         got: usize,
     },
     #[error(
         "compressed clip file: bad magic {found:?} at byte 0 (expected \"MCCF\": not a .mcc file)"
     )]
-    BadMagic { found: [u8; 4] },
+    /// The file does not start with `MCCF` (not a `.mcc` file).
+    BadMagic {
+        /// The first four bytes.
+        found: [u8; 4],
+    },
     #[error("compressed clip file: version {found} at byte 4 is not supported (this build reads {supported})")]
-    Version { found: u16, supported: u16 },
+    /// A container version this build does not read.
+    Version {
+        /// The version at byte 4.
+        found: u16,
+        /// The newest version this build reads.
+        supported: u16,
+    },
     #[error("compressed clip file: header (byte 8) says {declared} bytes, the file has {actual} (truncated or padded)")]
-    Length { declared: usize, actual: usize },
+    /// The header's total length differs from the file's length (truncated or padded).
+    Length {
+        /// Length in the header, bytes.
+        declared: usize,
+        /// Length of the file, bytes.
+        actual: usize,
+    },
     #[error("compressed clip file: checksum {stored:#010x} (byte 12) does not match the contents ({computed:#010x}): the file is corrupted")]
-    Checksum { stored: u32, computed: u32 },
+    /// The stored checksum differs from the contents: the file is corrupted.
+    Checksum {
+        /// Checksum at byte 12.
+        stored: u32,
+        /// Checksum of the contents.
+        computed: u32,
+    },
     #[error("compressed clip file: {what} at byte {at}: {reason}")]
+    /// A field is out of range or inconsistent (a skeleton, morph-slot or info entry).
     Invalid {
+        /// The field concerned.
         what: String,
+        /// Byte offset of the field.
         at: usize,
+        /// What is wrong with it.
         reason: String,
     },
     #[error("compressed clip file: clip buffer at byte {at}: {source}")]
+    /// The embedded clip buffer is invalid.
     Buffer {
+        /// Byte offset of the clip buffer in the file.
         at: usize,
         #[source]
+        /// Why the clip buffer was rejected.
         source: FormatError,
     },
 }
@@ -105,13 +139,17 @@ pub struct ContainerInfo {
 /// A compressed clip with its skeleton and morph slots: what a `.mcc` file holds.
 #[derive(Clone, Debug)]
 pub struct CompressedAsset {
+    /// The skeleton the clip animates.
     pub skeleton: Skeleton,
     /// Morph-weight slots (offsets contiguous from 0, as [`Model`] wants them).
     pub morph_slots: Vec<MorphSlot>,
     /// Rest weights, laid out by the slots.
     pub rest_weights: Vec<f32>,
+    /// The clip's name.
     pub clip_name: String,
+    /// How the clip was compressed and the measured error.
     pub info: ContainerInfo,
+    /// The compressed clip.
     pub clip: CompressedClip,
 }
 

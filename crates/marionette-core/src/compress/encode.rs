@@ -52,13 +52,17 @@ pub struct CompressionReport {
     /// Error measured through the decoder at the raw clip's key times, at every grid sample,
     /// and at a quarter, half and three quarters of the way between consecutive ones of each (see [`measure_error`]).
     pub error: ErrorStats,
-    /// Grid samples and their rate (Hz).
+    /// Grid samples.
     pub sample_count: u32,
+    /// Grid sample rate, Hz.
     pub sample_rate_hz: f32,
-    /// Joint tracks equal to the rest pose (not stored), constant, quantized, raw.
+    /// Joint tracks equal to the rest pose (not stored).
     pub default_tracks: usize,
+    /// Joint tracks stored as one constant value.
     pub constant_tracks: usize,
+    /// Joint tracks stored as quantized keys.
     pub quantized_tracks: usize,
+    /// Joint tracks stored as raw `f32` keys.
     pub raw_tracks: usize,
     /// Mean bits per component over quantized tracks.
     pub mean_bits: f32,

@@ -121,16 +121,28 @@ impl Default for CompressionSettings {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CompressError {
     #[error("compression settings: {field} = {value} is invalid ({rule})")]
+    /// A [`CompressionSettings`] field is out of range.
     Settings {
+        /// The field's name.
         field: &'static str,
+        /// The value given.
         value: f64,
+        /// The rule it breaks.
         rule: &'static str,
     },
     #[error("clip '{clip}': {reason}")]
-    Clip { clip: String, reason: String },
+    /// The clip cannot be compressed (bad duration, too many samples, inconsistent morph track widths).
+    Clip {
+        /// The clip's name.
+        clip: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     #[error(transparent)]
+    /// A buffer is too small or an argument is invalid.
     Job(#[from] JobError),
     #[error(transparent)]
+    /// The compressed buffer is invalid.
     Format(#[from] FormatError),
 }
 
@@ -184,8 +196,11 @@ impl CompressionSettings {
 /// Which joint property a compressed track drives.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TrackKind {
+    /// The joint's local translation.
     Translation = 0,
+    /// The joint's local rotation.
     Rotation = 1,
+    /// The joint's local scale.
     Scale = 2,
 }
 
@@ -203,7 +218,9 @@ pub enum TrackFormat {
 /// One joint track of a compressed clip (a row of the buffer's track table).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrackDesc {
+    /// Which joint property the track drives.
     pub kind: TrackKind,
+    /// How the values are stored.
     pub format: TrackFormat,
     /// Bits per component (1–24) for [`TrackFormat::Quantized`]; 32 for raw; 0 for constant.
     pub bits: u8,
@@ -360,6 +377,7 @@ impl CompressedClip {
 /// Joints the clip does not animate keep the values already in `local`: fill it with the
 /// rest pose first. Times outside `[0, duration]` hold the first/last sample.
 pub struct DecompressionJob<'a> {
+    /// The compressed clip to sample.
     pub clip: &'a CompressedClip,
     /// Clip-local time, seconds. Must be finite.
     pub time: f32,
