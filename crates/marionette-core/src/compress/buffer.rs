@@ -46,9 +46,9 @@ pub enum FormatError {
     #[error("compressed clip: {got} bytes is shorter than the {needed}-byte {what}")]
     /// The buffer ends before a part its header promises.
     Truncated {
-        /// The part that does not fit (header, track table, name, data block).
+        /// The part that does not fit (header, name, track table, data block).
         what: &'static str,
-        /// Bytes that part needs.
+        /// Buffer length, bytes, needed to hold that part.
         needed: usize,
         /// Bytes the buffer has.
         got: usize,

@@ -55,11 +55,11 @@ pub enum ContainerError {
     #[error("compressed clip file: truncated in the {what} at byte {at}: needs {needed} bytes, the file has {got}")]
     /// The file ends before a part its header or table promises.
     Truncated {
-        /// The part that does not fit.
+        /// The part that does not fit (e.g. the joint or morph slot table).
         what: String,
         /// Byte offset where that part starts.
         at: usize,
-        /// Bytes that part needs.
+        /// File length, bytes, needed to hold that part.
         needed: usize,
         /// Bytes the file has.
         got: usize,
