@@ -19,7 +19,9 @@ use glam::{Mat4, Vec3};
 pub struct MeshInstance {
     /// The joint (node) that instantiates the mesh.
     pub joint: JointIndex,
+    /// Index into [`Model::meshes`].
     pub mesh: usize,
+    /// Index into [`Model::skins`] (`None`: drawn rigidly at the joint).
     pub skin: Option<usize>,
     /// The morph-weight slot of this instance, where the mesh has targets.
     pub morph_slot: Option<usize>,
@@ -28,6 +30,7 @@ pub struct MeshInstance {
 /// A run of morph weights in the pose's flat weight array, owned by one mesh instance.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MorphSlot {
+    /// The joint of the mesh instance that owns the slot (the instance's `joint`).
     pub joint: JointIndex,
     /// First weight in the flat array.
     pub offset: u32,
@@ -39,19 +42,32 @@ pub struct MorphSlot {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
     #[error("mesh instance {instance}: {reason}")]
-    Instance { instance: usize, reason: String },
+    /// A mesh instance or the morph slots do not fit the model (joint, mesh, skin or slot out of range; slots not contiguous; rest weight count wrong).
+    Instance {
+        /// Mesh instance index (0 for errors about the slots as a whole).
+        instance: usize,
+        /// What is wrong.
+        reason: String,
+    },
     #[error(transparent)]
+    /// A clip does not fit the model (a track targets a missing joint or slot).
     Clip(#[from] ClipError),
 }
 
 /// Skeleton + skins + meshes + clips. Immutable once built; `Send + Sync`.
 #[derive(Clone, Debug, Default)]
 pub struct Model {
+    /// The joint hierarchy.
     pub skeleton: Skeleton,
+    /// Skins: views onto the skeleton's joints with inverse bind matrices.
     pub skins: Vec<Skin>,
+    /// Meshes, referenced by [`MeshInstance::mesh`].
     pub meshes: Vec<Mesh>,
+    /// Meshes placed at joints.
     pub instances: Vec<MeshInstance>,
+    /// Morph-weight slots, contiguous from offset 0.
     pub morph_slots: Vec<MorphSlot>,
+    /// The animation clips.
     pub clips: Vec<Clip>,
     rest_weights: Vec<f32>,
     weight_offsets: Vec<u32>,

@@ -34,9 +34,13 @@ use glam::{Vec2, Vec3};
 /// A pixel rectangle: top-left corner `(x, y)`, size `w × h`, pixels (y down, image space).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct Rect {
+    /// Left edge, pixels.
     pub x: u32,
+    /// Top edge, pixels (y down).
     pub y: u32,
+    /// Width, pixels.
     pub w: u32,
+    /// Height, pixels.
     pub h: u32,
 }
 
@@ -155,11 +159,13 @@ impl SpriteFrame {
 /// A named range of frames with a play direction (Aseprite `meta.frameTags`).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct FrameTag {
+    /// The tag's name (what [`SpriteSheet::find_tag`] matches).
     pub name: String,
     /// First frame index (inclusive).
     pub from: usize,
     /// Last frame index (inclusive), `>= from`.
     pub to: usize,
+    /// Play order over `from..=to`.
     pub direction: Direction,
 }
 
@@ -180,67 +186,129 @@ fn size_ok((w, h): (u32, u32)) -> bool {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SpriteError {
     #[error("the sheet has no frames")]
+    /// The sheet has no frames.
     NoFrames,
     #[error("{what} {w}x{h} px is too large (limit {MAX_SPRITE_SIDE} px a side, {MAX_SPRITE_PIXELS} pixels)")]
-    TooLarge { what: String, w: u32, h: u32 },
-    #[error("image size {w}x{h} px is empty")]
-    EmptyImage { w: u32, h: u32 },
-    #[error("frame {index} ('{name}'): rect x={x} y={y} w={w} h={h} lies outside the {image_w}x{image_h} px image")]
-    FrameOutsideImage {
-        index: usize,
-        name: String,
-        x: u32,
-        y: u32,
+    /// An atlas or frame size exceeds [`MAX_SPRITE_SIDE`] or [`MAX_SPRITE_PIXELS`].
+    TooLarge {
+        /// What is too large (the image, or a frame's source size).
+        what: String,
+        /// Width, pixels.
         w: u32,
+        /// Height, pixels.
         h: u32,
+    },
+    #[error("image size {w}x{h} px is empty")]
+    /// The atlas has a zero width or height.
+    EmptyImage {
+        /// Width, pixels.
+        w: u32,
+        /// Height, pixels.
+        h: u32,
+    },
+    #[error("frame {index} ('{name}'): rect x={x} y={y} w={w} h={h} lies outside the {image_w}x{image_h} px image")]
+    /// A frame's rect does not lie inside the atlas.
+    FrameOutsideImage {
+        /// Frame index.
+        index: usize,
+        /// Frame name.
+        name: String,
+        /// Rect left edge, pixels.
+        x: u32,
+        /// Rect top edge, pixels.
+        y: u32,
+        /// Rect width, pixels.
+        w: u32,
+        /// Rect height, pixels.
+        h: u32,
+        /// Atlas width, pixels.
         image_w: u32,
+        /// Atlas height, pixels.
         image_h: u32,
     },
     #[error("frame {index} ('{name}'): empty rect {w}x{h} px")]
+    /// A frame's rect has zero width or height.
     EmptyFrame {
+        /// Frame index.
         index: usize,
+        /// Frame name.
         name: String,
+        /// Rect width, pixels.
         w: u32,
+        /// Rect height, pixels.
         h: u32,
     },
     #[error("frame {index} ('{name}'): trimmed rect x={x} y={y} w={w} h={h} lies outside its {source_w}x{source_h} px source frame")]
+    /// A trimmed frame's source rect does not lie inside its untrimmed source size.
     TrimOutsideSource {
+        /// Frame index.
         index: usize,
+        /// Frame name.
         name: String,
+        /// Source rect left edge, pixels.
         x: u32,
+        /// Source rect top edge, pixels.
         y: u32,
+        /// Source rect width, pixels.
         w: u32,
+        /// Source rect height, pixels.
         h: u32,
+        /// Untrimmed frame width, pixels.
         source_w: u32,
+        /// Untrimmed frame height, pixels.
         source_h: u32,
     },
     #[error("frame {index} ('{name}'): duration {duration_secs} s must be finite and > 0")]
+    /// A frame duration is not finite or not > 0.
     BadDuration {
+        /// Frame index.
         index: usize,
+        /// Frame name.
         name: String,
+        /// The duration given, seconds.
         duration_secs: f64,
     },
     #[error(
         "tag {index} ('{name}'): frames {from}..={to} are not within the sheet's {frames} frames"
     )]
+    /// A tag's frame range is empty or reaches past the last frame.
     TagOutOfRange {
+        /// Tag index.
         index: usize,
+        /// Tag name.
         name: String,
+        /// First frame of the tag.
         from: usize,
+        /// Last frame of the tag (inclusive).
         to: usize,
+        /// Frames in the sheet.
         frames: usize,
     },
     #[error("no tag '{name}' (tags: {known})")]
-    UnknownTag { name: String, known: String },
+    /// No tag has this name.
+    UnknownTag {
+        /// The name asked for.
+        name: String,
+        /// The sheet's tag names, comma-separated (`none` without tags).
+        known: String,
+    },
     #[error("grid: {what} must be > 0")]
-    BadGrid { what: &'static str },
+    /// A grid-sheet parameter (fps, width or height) is 0.
+    BadGrid {
+        /// The parameter (`"fps"`, `"width"`, `"height"`).
+        what: &'static str,
+    },
     #[error("view angle {0} is not finite")]
+    /// A view angle (or turn count) is NaN or infinite; holds it.
     AngleNotFinite(f32),
     #[error("direction count must be at least 1")]
+    /// A view-sector query asked for 0 directions.
     NoDirections,
     #[error(transparent)]
+    /// The playback of a sprite clip was rejected.
     Playback(#[from] PlaybackError),
     #[error(transparent)]
+    /// The sprite clip's event track was rejected.
     Events(#[from] EventError),
 }
 
