@@ -13,6 +13,7 @@ pub struct AnimatorEvent {
     pub layer: u16,
     /// The clip; `event` indexes [`super::Rig::events`] of that clip.
     pub clip: u32,
+    /// Index into [`super::Rig::events`] of `clip`.
     pub event: u32,
     /// Clip-local time of the event, seconds.
     pub local_secs: f64,

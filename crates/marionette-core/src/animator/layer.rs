@@ -37,7 +37,9 @@ pub enum LayerMode {
 /// A layer of an [`super::Animator`], given at construction.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LayerSpec {
+    /// The layer's name (what [`super::Animator::find_layer`] matches).
     pub name: String,
+    /// How the layer combines with the layers below it.
     pub mode: LayerMode,
     /// Initial weight in `[0, 1]` (additive layers: any finite value).
     pub weight: f32,
@@ -107,9 +109,13 @@ pub enum TransitionMode {
 /// A transition to a new motion.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Transition {
+    /// Fade length, seconds (0 cuts).
     pub duration_secs: f64,
+    /// Shape of the fade weight over the duration.
     pub curve: FadeCurve,
+    /// How the target's time is aligned with the source's.
     pub sync: SyncMode,
+    /// Cross-fade (both evaluated) or inertialization (target only).
     pub mode: TransitionMode,
 }
 

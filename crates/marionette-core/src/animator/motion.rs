@@ -13,6 +13,7 @@ use super::root_motion::RootMotion;
 pub struct Play {
     /// Clip seconds per second: 1 normal, 2 twice as fast, negative in reverse, 0 holds.
     pub rate: f64,
+    /// What happens at the clip's ends (once, repeat, ping-pong).
     pub loop_mode: LoopMode,
     /// Passes before a repeating clip holds (`None`: forever).
     pub loop_count: Option<u32>,

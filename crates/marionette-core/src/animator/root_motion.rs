@@ -53,7 +53,9 @@ pub enum RotationMotion {
 pub struct RootMotionSettings {
     /// The joint whose motion is extracted (usually the hips or a dedicated root).
     pub joint: JointIndex,
+    /// Which part of the joint's translation is extracted.
     pub translation: TranslationMotion,
+    /// Which part of the joint's rotation is extracted.
     pub rotation: RotationMotion,
 }
 
@@ -72,7 +74,9 @@ impl RootMotionSettings {
 /// A rigid motion: rotation then translation, `x ↦ rotation · x + translation`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RootMotion {
+    /// Translation, applied after the rotation (model units).
     pub translation: Vec3,
+    /// Rotation, a unit quaternion.
     pub rotation: Quat,
 }
 
@@ -132,7 +136,9 @@ impl RootMotion {
 /// well below a millimetre).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RootMotionAccum {
+    /// Accumulated translation (model units).
     pub translation: DVec3,
+    /// Accumulated rotation, a unit quaternion.
     pub rotation: DQuat,
 }
 

@@ -19,8 +19,11 @@ use super::rig::{MotionId, Rig};
 pub struct Cue {
     /// Global time, seconds (the clock the animator was spawned on).
     pub at_secs: f64,
+    /// Index of the animator layer the cue drives.
     pub layer: usize,
+    /// The motion the layer starts.
     pub motion: MotionId,
+    /// How the motion starts (rate, loop mode and count, delay, start ratio).
     pub play: Play,
     /// `None`: a cut.
     pub transition: Option<Transition>,
