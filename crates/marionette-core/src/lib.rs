@@ -24,6 +24,8 @@
 //! - Jobs read borrowed inputs and write caller-owned output slices; `run` validates
 //!   and then executes a kernel that never allocates.
 
+#![warn(missing_docs)]
+
 // The layout shows the architecture: animation data and jobs, time, deformation, the SIMD
 // runtime path, the animator on top; `compress` holds the offline encoder beside the
 // runtime decoder. The old flat paths (`marionette_core::skeleton`, …) stay as re-exports.

@@ -211,7 +211,7 @@ impl Rig {
         self.clips[clip].events.events()
     }
 
-    /// Sets clip `clip`'s sync markers (for [`super::Sync::Markers`] transitions).
+    /// Sets clip `clip`'s sync markers (for [`super::SyncMode::Markers`] transitions).
     pub fn set_markers(
         &mut self,
         clip: usize,
