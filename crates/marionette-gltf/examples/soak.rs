@@ -30,7 +30,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/gltf/Fox.glb");
     let model = Arc::new(marionette_gltf::load(path)?.model);
     let mut rig = Rig::new(model.clone())?;
-    rig.set_events(1, vec![ClipEvent { name: "step".into(), time_secs: 0.1 }])?;
+    rig.set_events(
+        1,
+        vec![ClipEvent {
+            name: "step".into(),
+            time_secs: 0.1,
+        }],
+    )?;
     let space = rig.add_blend_space_1d("speed", &[(0.0, 1), (1.0, 2)])?;
     rig.set_root_motion(RootMotionSettings::new(
         model.skeleton.find_by_name("b_Hip_01").ok_or("no hips")?,
@@ -44,7 +50,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         LayerSpec::additive("additive", 0.3, Some(upper)),
     ];
     let mut crowd = Crowd::new(rig, &layers, Outputs::default(), characters, |i, a| {
-        let play = Play { start_ratio: (i as f64 * 0.618).fract(), ..Play::repeat(1.0) };
+        let play = Play {
+            start_ratio: (i as f64 * 0.618).fract(),
+            ..Play::repeat(1.0)
+        };
         a.play(0, MotionId(1), &play)?;
         a.play(1, space, &play)?;
         a.play(2, MotionId(0), &play)
@@ -68,16 +77,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let motion = MotionId((rand() * 3.0) as u32 % 3);
             let play = Play {
                 rate: if rand() < 0.2 { -1.0 } else { 0.5 + rand() },
-                loop_mode: if rand() < 0.1 { LoopMode::PingPong } else { LoopMode::Repeat },
+                loop_mode: if rand() < 0.1 {
+                    LoopMode::PingPong
+                } else {
+                    LoopMode::Repeat
+                },
                 ..Play::default()
             };
             let r = rand();
             let result = if r < 0.35 {
-                let sync = if rand() < 0.5 { SyncMode::Phase } else { SyncMode::None };
+                let sync = if rand() < 0.5 {
+                    SyncMode::Phase
+                } else {
+                    SyncMode::None
+                };
                 let t = Transition::cross_fade(0.1 + rand()).synced(sync);
                 a.transition(0, motion, &play, &t.with_curve(FadeCurve::SmoothStep))
             } else if r < 0.55 {
-                a.transition(0, motion, &play, &Transition::inertialize(0.1 + 0.4 * rand()))
+                a.transition(
+                    0,
+                    motion,
+                    &play,
+                    &Transition::inertialize(0.1 + 0.4 * rand()),
+                )
             } else if r < 0.7 {
                 a.set_rate(0, 2.0 * rand() - 0.5)
             } else if r < 0.85 {
