@@ -80,7 +80,7 @@ pub enum GltfError {
         /// What is wrong with it.
         reason: String,
     },
-    /// A skin is invalid (bad joint list, inverse bind matrices, or skeleton root).
+    /// A skin is invalid: a joint listed twice or missing, or too few or bad inverse bind matrices.
     #[error("skin {skin}: {reason}")]
     Skin {
         /// glTF skin index.
