@@ -153,7 +153,7 @@ pub fn run(args: &BakeSpritesArgs) -> Result<(), String> {
         Some("gltf" | "glb")
     );
     let materials = if gltf {
-        match marionette_gltf::load_materials(&args.file) {
+        match marionette_gltf::load_materials_with_root(&args.file, crate::load::asset_root()) {
             Ok(m) => {
                 for w in &m.warnings {
                     eprintln!("warning: {w}");

@@ -1,7 +1,7 @@
 //! Loading any supported file into a format-neutral [`Asset`].
 
 use marionette_core::{JointIndex, Model};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// A node (joint) as the file numbers it.
 pub struct NodeInfo {
@@ -183,7 +183,7 @@ fn load_mcc(path: &Path) -> Result<Asset, String> {
 }
 
 fn load_gltf(path: &Path) -> Result<Asset, marionette_gltf::GltfError> {
-    let g = marionette_gltf::load(path)?;
+    let g = marionette_gltf::load_with_root(path, asset_root())?;
     let nodes = g
         .scene_nodes
         .iter()
@@ -208,6 +208,22 @@ fn load_gltf(path: &Path) -> Result<Asset, marionette_gltf::GltfError> {
         warnings: g.warnings.clone(),
         model: std::sync::Arc::new(g.model),
     })
+}
+
+static ASSET_ROOT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+
+/// `--asset-root DIR`: external files may come from inside `DIR` (an existing folder).
+pub fn set_asset_root(dir: &Path) -> Result<(), String> {
+    if !dir.is_dir() {
+        return Err(format!("--asset-root {} is not a folder", dir.display()));
+    }
+    let _ = ASSET_ROOT.set(dir.to_path_buf());
+    Ok(())
+}
+
+/// The `--asset-root` given, if any.
+pub fn asset_root() -> Option<&'static Path> {
+    ASSET_ROOT.get().map(PathBuf::as_path)
 }
 
 /// Fails before any work when `out` cannot be an output file: it is a directory, or its

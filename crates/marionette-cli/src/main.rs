@@ -27,6 +27,10 @@ use std::process::ExitCode;
     about = "Inspect, sample and convert character animation assets"
 )]
 struct Cli {
+    /// Folder that a glTF's or a sprite sheet's external files (buffers, images) may be read
+    /// from; by default only the asset's own folder (see docs/ROBUSTNESS.md).
+    #[arg(long, global = true, value_name = "DIR")]
+    asset_root: Option<PathBuf>,
     #[command(subcommand)]
     command: Command,
 }
@@ -90,6 +94,12 @@ fn quiet_runtime_dir() {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Some(root) = &cli.asset_root {
+        if let Err(e) = load::set_asset_root(root) {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    }
     if matches!(cli.command, Command::Render(_) | Command::BakeSprites(_)) {
         quiet_runtime_dir();
     }

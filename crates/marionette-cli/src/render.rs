@@ -322,7 +322,7 @@ pub fn run(args: &RenderArgs) -> Result<(), String> {
     }
     let gltf = matches!(target_ext(&args.file).as_deref(), Some("gltf" | "glb"));
     let materials = if gltf {
-        match marionette_gltf::load_materials(&args.file) {
+        match marionette_gltf::load_materials_with_root(&args.file, crate::load::asset_root()) {
             Ok(m) => Some(m),
             Err(e) => {
                 eprintln!("warning: materials not read ({e}); drawing in grey");

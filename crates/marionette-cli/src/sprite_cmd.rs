@@ -80,7 +80,7 @@ pub fn playback(args: &PlaybackArgs, duration_secs: f64, what: &str) -> Result<P
 }
 
 fn load_sheet(path: &Path) -> Result<marionette_aseprite::AsepriteSheet, String> {
-    marionette_aseprite::load(path).map_err(|e| e.to_string())
+    marionette_aseprite::load_with_root(path, crate::load::asset_root()).map_err(|e| e.to_string())
 }
 
 #[derive(Serialize)]

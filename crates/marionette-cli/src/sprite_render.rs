@@ -171,7 +171,8 @@ fn run(args: &RenderAll) -> Result<(), String> {
             refused.join(", ")
         ));
     }
-    let a = marionette_aseprite::load(&base.file).map_err(|e| e.to_string())?;
+    let a = marionette_aseprite::load_with_root(&base.file, crate::load::asset_root())
+        .map_err(|e| e.to_string())?;
     for w in &a.warnings {
         eprintln!("warning: {w}");
     }

@@ -435,3 +435,33 @@ fn aseprite_sheets() {
     let f = write_json(&d.asset, "bomb.json", &v);
     refused(&["info", s(&f)], &["image 65536x65536", "too large"]);
 }
+
+/// `--asset-root DIR` widens where external files may come from: `..` out of the asset's
+/// folder is refused by default, read when it stays inside the named root, and refused
+/// when it leaves that root too.
+#[test]
+fn asset_root_widens_the_external_file_policy() {
+    let d = dirs("asset-root");
+    let root = d.asset.parent().unwrap().to_path_buf();
+    std::fs::write(d.outside.join("tri.bin"), [0u8; 36]).unwrap();
+    let f = write_json(&d.asset, "t.gltf", &triangle("../outside/tri.bin"));
+    refused(&["info", s(&f)], &["buffer 0", "'..'"]);
+    let (code, _, err) = run(&["info", s(&f), "--asset-root", s(&root)]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = run(&["info", s(&f), "--asset-root", s(&d.asset)]);
+    assert_eq!(code, 1, "{err}");
+    let g = write_json(
+        &d.asset,
+        "far.gltf",
+        &triangle("../../../../../../etc/hostname"),
+    );
+    let (code, out, err) = run(&["info", s(&g), "--asset-root", s(&root)]);
+    assert_eq!(code, 1, "{out}");
+    assert!(
+        err.lines().count() == 1 && err.contains("buffer 0"),
+        "{err}"
+    );
+    let (code, _, err) = run(&["info", s(&f), "--asset-root", "/no/such/folder"]);
+    assert_eq!(code, 1);
+    assert!(err.starts_with("error: --asset-root"), "{err}");
+}

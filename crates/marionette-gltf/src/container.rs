@@ -180,11 +180,13 @@ pub fn read_external(
     if rel.is_absolute() || decoded.starts_with('/') {
         return Err(refuse("absolute paths are not allowed"));
     }
-    if rel.components().any(|c| {
-        !matches!(
-            c,
-            std::path::Component::Normal(_) | std::path::Component::CurDir
-        )
+    // `..` may step out of the asset's folder only when the caller named a wider root
+    // (`--asset-root`); the resolved path must still lie inside that root (checked below).
+    let wider_root = root != base;
+    if rel.components().any(|c| match c {
+        std::path::Component::Normal(_) | std::path::Component::CurDir => false,
+        std::path::Component::ParentDir => !wider_root,
+        _ => true,
     }) {
         return Err(refuse(
             "'..' is not allowed (the file must be inside the asset's folder)",
