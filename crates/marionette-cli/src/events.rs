@@ -5,7 +5,6 @@ use crate::load::load;
 use crate::playback_args::Script;
 use crate::sample::resolve_clip;
 use clap::Args;
-use marionette_core::animator::{Cue, LayerSpec};
 use marionette_core::{ClipEvent, LoopMode, Play};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -95,23 +94,12 @@ pub fn run(args: &EventsArgs) -> Result<(), String> {
     rig.set_events(c, events)
         .map_err(|e| format!("--event: {e}"))?;
     let motion = rig.clip(c).map_err(|e| e.to_string())?;
-    let rig = std::sync::Arc::new(rig);
     let play = Play {
         rate: args.rate,
         loop_mode: mode,
         ..Play::once()
     };
-    let script = Script {
-        rig: rig.clone(),
-        layers: vec![LayerSpec::base("base")],
-        cues: vec![Cue {
-            at_secs: args.start,
-            layer: 0,
-            motion,
-            play,
-            transition: None,
-        }],
-    };
+    let script = Script::base_layer(rig, vec![Script::cut(args.start, motion, play)]);
     let mut player = script.player()?;
     player.seek(args.from, |_| {}).map_err(|e| e.to_string())?;
     let mut fired = Vec::new();

@@ -86,21 +86,34 @@ impl Script {
         Ok(rig)
     }
 
+    /// One full-body layer driven by `cues`.
+    pub fn base_layer(rig: Rig, cues: Vec<Cue>) -> Script {
+        Script {
+            rig: Arc::new(rig),
+            layers: vec![LayerSpec::base("base")],
+            cues,
+        }
+    }
+
+    /// A cut to `motion` on the base layer at global `at_secs`.
+    pub fn cut(at_secs: f64, motion: MotionId, play: Play) -> Cue {
+        Cue {
+            at_secs,
+            layer: 0,
+            motion,
+            play,
+            transition: None,
+        }
+    }
+
     /// Clip `clip` played once from time 0 (so a time is the clip-local time, clamped).
     pub fn clip(asset: &Asset, clip: usize) -> Result<Script, String> {
         let rig = Self::rig(asset, None)?;
         let motion = rig.clip(clip).map_err(|e| e.to_string())?;
-        Ok(Script {
-            rig: Arc::new(rig),
-            layers: vec![LayerSpec::base("base")],
-            cues: vec![Cue {
-                at_secs: 0.0,
-                layer: 0,
-                motion,
-                play: Play::once(),
-                transition: None,
-            }],
-        })
+        Ok(Self::base_layer(
+            rig,
+            vec![Self::cut(0.0, motion, Play::once())],
+        ))
     }
 
     /// Moves `player` to `secs` and writes its pose into `out`.
@@ -246,13 +259,7 @@ impl Plan {
         let mut rig = Script::rig(asset, root)?;
         let motion = self.add_motion(&mut rig, "plan")?;
         let mut layers = vec![LayerSpec::base("base")];
-        let mut cues = vec![Cue {
-            at_secs: self.start,
-            layer: 0,
-            motion,
-            play: self.play(),
-            transition: None,
-        }];
+        let mut cues = vec![Script::cut(self.start, motion, self.play())];
         if let Some((clip, weight)) = self.additive {
             layers.push(LayerSpec::additive("additive", weight, self.mask.clone()));
             cues.push(Cue {

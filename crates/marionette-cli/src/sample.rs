@@ -257,11 +257,10 @@ pub fn run(args: &SampleArgs) -> Result<(), String> {
     let script = match &plan {
         Some(plan) => plan.script(&asset, root)?,
         // The rest pose: an animator that plays nothing.
-        None => crate::playback_args::Script {
-            rig: std::sync::Arc::new(crate::playback_args::Script::rig(&asset, root)?),
-            layers: vec![marionette_core::LayerSpec::base("base")],
-            cues: Vec::new(),
-        },
+        None => crate::playback_args::Script::base_layer(
+            crate::playback_args::Script::rig(&asset, root)?,
+            Vec::new(),
+        ),
     };
     let samples = sample_player(&asset, script.player()?, args)?;
     let model = &asset.model;

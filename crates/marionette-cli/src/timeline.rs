@@ -47,7 +47,6 @@ use marionette_core::animator::{Cue, SequencePlayer, SyncMode, Transition, Trans
 use marionette_core::{FadeCurve, LoopMode, RootMotionSettings};
 use serde::Deserialize;
 use std::path::Path;
-use std::sync::Arc;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -350,11 +349,7 @@ impl Timeline {
                 },
             ));
         }
-        let script = Script {
-            rig: Arc::new(rig),
-            layers: vec![marionette_core::LayerSpec::base("base")],
-            cues,
-        };
+        let script = Script::base_layer(rig, cues);
         Ok(Timeline { entries, script })
     }
 

@@ -269,13 +269,7 @@ impl Animator {
         play: &Play,
         transition: &Transition,
     ) -> Result<(), AnimatorError> {
-        let secs = super::error::within(
-            "transition duration",
-            transition.duration_secs,
-            0.0,
-            f64::MAX,
-            "[0, ∞) s",
-        )?;
+        let secs = transition.checked_secs()?;
         play.validate()?;
         let rig = &self.rig;
         let now = self.time_secs;

@@ -103,3 +103,8 @@ pub(crate) fn within(
         })
     }
 }
+
+/// `value` if finite and `>= 0` (a duration in seconds).
+pub(crate) fn non_negative_secs(what: &'static str, value: f64) -> Result<f64, AnimatorError> {
+    within(what, value, 0.0, f64::MAX, "[0, ∞) s")
+}

@@ -146,6 +146,11 @@ impl Transition {
         Transition { sync, ..self }
     }
 
+    /// The duration, checked: finite and `>= 0` seconds.
+    pub(crate) fn checked_secs(&self) -> Result<f64, AnimatorError> {
+        super::error::non_negative_secs("transition duration", self.duration_secs)
+    }
+
     /// The same transition with `curve`.
     #[must_use]
     pub fn with_curve(self, curve: FadeCurve) -> Self {
@@ -378,7 +383,7 @@ impl Layer {
             LayerMode::Override => within("layer weight", w, 0.0, 1.0, "[0, 1]")?,
             LayerMode::Additive => finite("layer weight", w)?,
         };
-        within("layer weight fade", secs, 0.0, f64::MAX, "[0, ∞) s")?;
+        super::error::non_negative_secs("layer weight fade", secs)?;
         self.weight = WeightFade {
             from: self.weight_now,
             to: weight,
@@ -446,12 +451,16 @@ impl Layer {
         self.root_weight = 0.0;
     }
 
+    /// The active slot of the largest weight (a transition's source).
+    fn strongest(&self) -> Option<usize> {
+        (0..MAX_SLOTS)
+            .filter(|&k| self.is_active(k))
+            .max_by(|&a, &b| self.slots[a].weight.total_cmp(&self.slots[b].weight))
+    }
+
     /// Phase of the strongest playing motion.
     pub(crate) fn strongest_ratio(&self) -> Option<f64> {
-        (0..MAX_SLOTS)
-            .filter(|&k| self.slots[k].active)
-            .max_by(|&a, &b| self.slots[a].weight.total_cmp(&self.slots[b].weight))
-            .map(|k| self.slots[k].state.ratio())
+        self.strongest().map(|k| self.slots[k].state.ratio())
     }
 
     /// Stops everything and plays `motion` at full weight from now.
@@ -497,17 +506,8 @@ impl Layer {
         transition: &Transition,
         scratch: &mut Scratch,
     ) -> Result<(), AnimatorError> {
-        let secs = within(
-            "transition duration",
-            transition.duration_secs,
-            0.0,
-            f64::MAX,
-            "[0, ∞) s",
-        )?;
-        let source = (0..MAX_SLOTS)
-            .filter(|&k| self.slots[k].active)
-            .max_by(|&a, &b| self.slots[a].weight.total_cmp(&self.slots[b].weight));
-        let Some(source) = source.filter(|_| secs > 0.0) else {
+        let secs = transition.checked_secs()?;
+        let Some(source) = self.strongest().filter(|_| secs > 0.0) else {
             return self.cut_to(rig, motion, play, None, scratch);
         };
         let free = (0..MAX_SLOTS)
@@ -955,12 +955,9 @@ impl Layer {
             );
         }
         self.inertial.apply(now, &mut scratch.layer_pose);
-        self.root_weight = if root.finish_weighted().is_some() {
-            1.0
-        } else {
-            0.0
-        };
-        self.root_delta = root.finish();
+        let delta = root.finish_weighted();
+        self.root_weight = if delta.is_some() { 1.0 } else { 0.0 };
+        self.root_delta = delta.unwrap_or(RootMotion::IDENTITY);
     }
 
     /// The layer's output `ahead_secs` from now (with any inertialization offset) into

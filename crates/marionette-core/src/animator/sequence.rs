@@ -54,13 +54,7 @@ impl Sequence {
             }
             c.play.validate()?;
             if let Some(t) = &c.transition {
-                super::error::within(
-                    "transition duration",
-                    t.duration_secs,
-                    0.0,
-                    f64::MAX,
-                    "[0, ∞) s",
-                )?;
+                t.checked_secs()?;
             }
         }
         cues.sort_by(|a, b| a.at_secs.total_cmp(&b.at_secs));
