@@ -265,3 +265,72 @@ fn bad_input_is_one_line_and_exit_1() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// `sample --root-motion`: for every sample, the accumulated motion applied to the root
+/// joint with the motion removed gives back the joint as plain `sample` shows it (CMU
+/// 131_03, a walk that travels); bad joints and decreasing times are one-line errors.
+#[test]
+fn root_motion_plus_remaining_pose_is_the_plain_pose() {
+    let bvh = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../assets/bvh/131_03.bvh")
+        .display()
+        .to_string();
+    let times = ["0", "1.5", "4.25", "9.175"];
+    let json = |extra: &[&str]| -> Value {
+        let mut args = vec!["sample", bvh.as_str(), "--clip", "0", "--json"];
+        for t in &times {
+            args.extend_from_slice(&["--time", t]);
+        }
+        args.extend_from_slice(extra);
+        let (code, out, err) = run(&args);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str(&out).unwrap()
+    };
+    let plain = json(&[]);
+    let moved = json(&["--root-motion", "Hips"]);
+    let hips = |v: &Value, s: usize| -> [f64; 3] {
+        let n = &v["samples"][s]["nodes"][0];
+        assert_eq!(n["name"], "Hips");
+        let w = &n["world"];
+        [12, 13, 14].map(|i| w[i].as_f64().unwrap())
+    };
+    let vec3 = |v: &Value| -> [f64; 3] { [0, 1, 2].map(|i| v[i].as_f64().unwrap()) };
+    let mut travelled = 0.0f64;
+    for s in 0..times.len() {
+        let rm = &moved["samples"][s]["root_motion"];
+        let t = vec3(&rm["accumulated_translation"]);
+        let q: Vec<f64> = (0..4)
+            .map(|i| rm["accumulated_rotation"][i].as_f64().unwrap())
+            .collect();
+        let q = glam::DQuat::from_xyzw(q[0], q[1], q[2], q[3]);
+        let back = q * glam::DVec3::from(hips(&moved, s)) + glam::DVec3::from(t);
+        let want = glam::DVec3::from(hips(&plain, s));
+        assert!(
+            (back - want).length() < 1e-3,
+            "sample {s}: {back} vs {want}"
+        );
+        travelled = travelled.max(glam::DVec3::from(t).length());
+    }
+    // The first sample is the reference; the walk travels tens of units.
+    assert_eq!(
+        vec3(&moved["samples"][0]["root_motion"]["delta_translation"]),
+        [0.0; 3]
+    );
+    assert!(travelled > 20.0, "{travelled}");
+    for (extra, needle) in [
+        (
+            vec!["--root-motion", "NoSuchJoint"],
+            "no joint 'NoSuchJoint'",
+        ),
+        (
+            vec!["--root-motion", "Hips", "--time", "0.5"],
+            "must not decrease",
+        ),
+    ] {
+        let mut args = vec!["sample", bvh.as_str(), "--clip", "0", "--time", "1"];
+        args.extend_from_slice(&extra);
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 1);
+        assert!(err.lines().count() == 1 && err.contains(needle), "{err}");
+    }
+}
