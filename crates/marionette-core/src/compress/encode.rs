@@ -730,12 +730,15 @@ impl TrackInput {
         }
         match best {
             Some((_, c)) => c,
-            None => {
-                let (desc, mut bytes) = self.encode_raw();
-                bytes.extend_from_slice(&[0u8; DATA_PADDING]);
-                Choice::Keys { desc, bytes }
-            }
+            None => self.raw(),
         }
+    }
+
+    /// Every grid sample stored as it is (lossless on the grid).
+    fn raw(&self) -> Choice {
+        let (desc, mut bytes) = self.encode_raw();
+        bytes.extend_from_slice(&[0u8; DATA_PADDING]);
+        Choice::Keys { desc, bytes }
     }
 }
 
@@ -776,21 +779,34 @@ fn track_inputs(
     let verts = shell(shell_units);
     let parents = skeleton.parents();
 
-    // Reach of every joint: the farthest shell vertex of it or any descendant, over samples.
+    // Reach of every joint: a bound on the distance from its origin to any shell vertex of
+    // it or of a descendant, over samples. Per sample, bottom-up (children come after their
+    // parent): its own shell vertices exactly, each child through the triangle inequality
+    // |p − a| ≤ |c − a| + reach(c). Linear in joints (no ancestor walks), and never below
+    // the exact value, so the budgets derived from it stay conservative.
     let mut reach = vec![shell_units; j];
+    let mut reach_here = vec![0.0f32; j];
     for m in grid.eval_model.chunks(j.max(1)) {
-        for d in 0..j {
-            for v in verts {
-                let p = m[d].transform_point3(v);
-                let mut a = d as u32;
-                while a != NO_PARENT {
-                    let r = p.distance(m[a as usize].w_axis.truncate());
-                    if r > reach[a as usize] {
-                        reach[a as usize] = r;
-                    }
-                    a = parents[a as usize];
+        for (d, r) in reach_here.iter_mut().enumerate() {
+            let origin = m[d].w_axis.truncate();
+            *r = verts
+                .iter()
+                .map(|&v| m[d].transform_point3(v).distance(origin))
+                .fold(0.0, f32::max);
+        }
+        for d in (0..j).rev() {
+            let p = parents[d];
+            if p != NO_PARENT {
+                let via_child = m[d]
+                    .w_axis
+                    .truncate()
+                    .distance(m[p as usize].w_axis.truncate())
+                    + reach_here[d];
+                if via_child > reach_here[p as usize] {
+                    reach_here[p as usize] = via_child;
                 }
             }
+            reach[d] = reach[d].max(reach_here[d]);
         }
     }
 
@@ -1009,8 +1025,20 @@ pub fn compress(
     };
     let mut compressed = build(&choices)?;
     let mut errors = grid_errors(&grid, skeleton, &compressed, shell_units);
+    // The tracks of each joint: `inputs` is in joint order, at most three per joint.
+    let mut first_track = vec![inputs.len(); j + 1];
+    for (ti, t) in inputs.iter().enumerate().rev() {
+        first_track[t.joint as usize] = ti;
+    }
+    for k in (0..j).rev() {
+        first_track[k] = first_track[k].min(first_track[k + 1]);
+    }
+    // Each search step rebuilds the clip and measures every (sample, joint) pair: the steps
+    // are capped so that their total work stays below `MAX_SEARCH_WORK` pair evaluations.
+    let pairs_per_step = errors.len().max(1);
+    let mut work_left = MAX_SEARCH_WORK / pairs_per_step;
     let mut repair_steps = 0;
-    let max_steps = 64 + 8 * inputs.len();
+    let max_steps = (64 + 8 * inputs.len()).min(work_left);
     while repair_steps < max_steps {
         let Some((worst, &max)) = errors
             .iter()
@@ -1030,10 +1058,9 @@ pub fn compress(
         let mut pick: Option<(usize, f32)> = None;
         let mut a = joint;
         while a != NO_PARENT {
-            for (ti, t) in inputs.iter().enumerate() {
-                if t.joint != a {
-                    continue;
-                }
+            let tracks = first_track[a as usize]..first_track[a as usize + 1];
+            for (ti, t) in inputs[tracks.clone()].iter().enumerate() {
+                let ti = tracks.start + ti;
                 if let Choice::Keys { desc, .. } = &choices[ti] {
                     if desc.format == TrackFormat::Raw {
                         continue;
@@ -1055,6 +1082,7 @@ pub fn compress(
         errors = grid_errors(&grid, skeleton, &compressed, shell_units);
         repair_steps += 1;
     }
+    work_left -= repair_steps;
 
     // Relaxation: where the measured error leaves room, give tracks (largest first) twice
     // their budget and keep the cheaper encoding if the whole clip still meets the threshold.
@@ -1064,9 +1092,33 @@ pub fn compress(
             .zip(&fixable)
             .all(|(&e, &fix)| e <= threshold || !fix)
     };
+    if !fits(&errors) {
+        // The search ran out of work (only on skeletons of many thousands of joints): every
+        // track on the chain of a pair still over the threshold is stored raw, which leaves
+        // only the resampling error (fixable pairs are within half the threshold).
+        let mut over = vec![false; j];
+        for (k, &e) in errors.iter().enumerate() {
+            if e > threshold && fixable[k] {
+                over[k % j] = true;
+            }
+        }
+        for k in (0..j).rev() {
+            let p = parents[k];
+            if over[k] && p != NO_PARENT {
+                over[p as usize] = true;
+            }
+        }
+        for (ti, t) in inputs.iter().enumerate() {
+            if over[t.joint as usize] {
+                choices[ti] = t.raw();
+            }
+        }
+        compressed = build(&choices)?;
+        errors = grid_errors(&grid, skeleton, &compressed, shell_units);
+    }
     let mut relax_steps = 0;
     if fits(&errors) {
-        for _round in 0..RELAX_ROUNDS {
+        'relax: for _round in 0..RELAX_ROUNDS {
             let mut order: Vec<usize> = (0..inputs.len()).collect();
             order.sort_by_key(|&ti| std::cmp::Reverse(choice_bits(&choices[ti])));
             let mut changed = false;
@@ -1078,6 +1130,9 @@ pub fn compress(
                 let trial = inputs[ti].choose(trial_budget, max_stride);
                 if choice_bits(&trial) >= choice_bits(&choices[ti]) {
                     continue;
+                }
+                if relax_steps >= work_left {
+                    break 'relax;
                 }
                 let previous = std::mem::replace(&mut choices[ti], trial);
                 let candidate = build(&choices)?;
@@ -1159,6 +1214,11 @@ pub fn compress(
 
 /// Rounds of the relaxation pass.
 const RELAX_ROUNDS: usize = 3;
+
+/// Most `(sample, joint)` error evaluations the repair and relaxation searches may spend
+/// together (≈ seconds): what keeps compression linear in joints on huge skeletons. Clips of
+/// ordinary rigs (tens to hundreds of joints) never reach it.
+const MAX_SEARCH_WORK: usize = 1 << 27;
 
 /// Stored size of a choice, bits.
 fn choice_bits(c: &Choice) -> usize {

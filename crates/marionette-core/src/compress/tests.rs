@@ -307,3 +307,42 @@ fn step_and_cubic_tracks_stay_within_the_error_between_samples() {
         report.error
     );
 }
+
+/// Every pass is linear in joints: a 20,000-joint chain (depth 20,000) compresses, within the
+/// bound. With per-joint ancestor walks this was 2 × 10⁸ distance evaluations per sample, and
+/// a search step per track (each measuring every joint) 4 × 10⁸ more.
+#[test]
+fn deep_chains_compress_in_linear_work() {
+    const JOINTS: usize = 20_000;
+    let defs: Vec<JointDef> = (0..JOINTS)
+        .map(|i| JointDef {
+            name: format!("j{i}"),
+            parent: i.checked_sub(1),
+            rest: Transform {
+                translation: Vec3::new(0.0, if i == 0 { 0.0 } else { 0.001 }, 0.0),
+                ..Transform::IDENTITY
+            },
+        })
+        .collect();
+    let (skeleton, _) = Skeleton::new(&defs).unwrap();
+    let times: Vec<f32> = (0..4).map(|i| i as f32 / 30.0).collect();
+    // Every joint animated: far more tracks than the search can revisit one by one.
+    let rotations = (0..JOINTS as u32)
+        .map(|j| {
+            let values = times
+                .iter()
+                .map(|&t| Quat::from_rotation_z(t * 0.01 * (j % 7) as f32))
+                .collect();
+            RotationTrack::new_rotation("r", j, Interpolation::Linear, times.clone(), values)
+                .unwrap()
+        })
+        .collect();
+    let clip = Clip::new("deep", vec![], rotations, vec![], vec![]);
+    let settings = CompressionSettings::default();
+    let (_, report) = compress(&clip, &skeleton, &settings).unwrap();
+    assert!(
+        report.error.max_cm <= settings.error_threshold_cm,
+        "{:?}",
+        report.error
+    );
+}
