@@ -179,14 +179,18 @@ fn unpremultiply(frame: &mut Frame) {
     }
 }
 
-/// Reads a PNG (any colour type) as RGBA8.
+/// Reads a PNG (any colour type) as RGBA8. The header's size is checked against
+/// [`marionette_gltf::MAX_IMAGE_SIDE`] and [`marionette_gltf::MAX_IMAGE_PIXELS`] before
+/// anything is decoded (a decompression bomb is a few hundred bytes).
 pub fn read_png(path: &Path) -> Result<Frame, RenderError> {
-    let img = image::open(path).map_err(|e| {
-        RenderError::input(
-            path.display().to_string(),
-            format!("cannot read the image: {e}"),
-        )
-    })?;
+    let bad = |reason: String| RenderError::input(path.display().to_string(), reason);
+    let mut reader = image::ImageReader::open(path)
+        .and_then(|r| r.with_guessed_format())
+        .map_err(|e| bad(format!("cannot read the image: {e}")))?;
+    reader.limits(decode_limits());
+    let img = reader
+        .decode()
+        .map_err(|e| bad(format!("cannot read the image: {e}")))?;
     let rgba = img.to_rgba8();
     Ok(Frame {
         width: rgba.width(),
@@ -194,6 +198,19 @@ pub fn read_png(path: &Path) -> Result<Frame, RenderError> {
         rgba: rgba.into_raw(),
     })
 }
+
+/// The decoder limits of every image this crate reads: the importers' size limits, and at
+/// most their RGBA8 size in allocations.
+pub(crate) fn decode_limits() -> image::Limits {
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(marionette_gltf::MAX_IMAGE_SIDE);
+    limits.max_image_height = Some(marionette_gltf::MAX_IMAGE_SIDE);
+    limits.max_alloc = Some(marionette_gltf::MAX_IMAGE_PIXELS * 4);
+    limits
+}
+
+/// Most RGBA bytes [`read_gif`] decodes, all frames together (1 GiB).
+pub const MAX_GIF_DECODED_BYTES: u64 = 1 << 30;
 
 /// Writes an animated GIF with one delay per frame, in hundredths of a second (GIF's unit),
 /// looping forever or playing once. Fully transparent pixels stay transparent.
@@ -253,10 +270,28 @@ pub fn read_gif(path: &Path) -> Result<GifAnimation, RenderError> {
         .read_info(BufReader::new(file))
         .map_err(|e| bad(e.to_string()))?;
     let (w, h) = (u32::from(dec.width()), u32::from(dec.height()));
+    let frame_bytes = u64::from(w) * u64::from(h) * 4;
+    if w > marionette_gltf::MAX_IMAGE_SIDE
+        || h > marionette_gltf::MAX_IMAGE_SIDE
+        || frame_bytes > marionette_gltf::MAX_IMAGE_PIXELS * 4
+    {
+        return Err(bad(format!(
+            "{w}x{h} px, over the limit of {} px a side",
+            marionette_gltf::MAX_IMAGE_SIDE
+        )));
+    }
     let mut frames = Vec::new();
     let mut delays_cs = Vec::new();
+    let mut decoded_bytes = 0u64;
     while let Some(f) = dec.read_next_frame().map_err(|e| bad(e.to_string()))? {
-        let mut rgba = vec![0u8; (w * h * 4) as usize];
+        decoded_bytes += frame_bytes;
+        if decoded_bytes > MAX_GIF_DECODED_BYTES {
+            return Err(bad(format!(
+                "{} frames of {w}x{h} px decode to more than {MAX_GIF_DECODED_BYTES} bytes",
+                frames.len() + 1
+            )));
+        }
+        let mut rgba = vec![0u8; frame_bytes as usize];
         let (fw, fh) = (u32::from(f.width), u32::from(f.height));
         for y in 0..fh {
             for x in 0..fw {

@@ -577,7 +577,14 @@ impl Textures {
                 if views[ii].is_some() {
                     continue;
                 }
-                match image::load_from_memory(&img.bytes) {
+                let decoded = image::ImageReader::new(std::io::Cursor::new(&img.bytes))
+                    .with_guessed_format()
+                    .map_err(image::ImageError::IoError)
+                    .and_then(|mut r| {
+                        r.limits(crate::impostor::decode_limits());
+                        r.decode()
+                    });
+                match decoded {
                     Ok(decoded) => {
                         let decoded = if decoded.width().max(decoded.height()) > max {
                             warnings.push(format!("image {ii}: larger than {max} px, scaled down"));
