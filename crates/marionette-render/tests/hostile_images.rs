@@ -58,8 +58,7 @@ fn png_headers_over_the_limits_are_refused() {
     for (w, h) in [(100_000, 100_000), (16_385, 1), (16_384, 16_384)] {
         let path = temp(&format!("bomb_{w}x{h}.png"), &png_bomb(w, h));
         let err = read_png(&path)
-            .err()
-            .expect("a bomb must be refused")
+            .expect_err("a bomb must be refused")
             .to_string();
         assert!(err.contains("bomb_"), "names the file: {err}");
         assert!(!err.contains('\n'), "one line: {err}");
@@ -84,6 +83,6 @@ fn gif_screens_over_the_limits_are_refused() {
     gif.extend_from_slice(&[0x2C, 0, 0, 0, 0, 1, 0, 1, 0, 0x80, 0, 0, 0, 255, 255, 255]);
     gif.extend_from_slice(&[2, 2, 0x44, 0x01, 0, 0x3B]);
     let path = temp("bomb.gif", &gif);
-    let err = read_gif(&path).err().expect("refused").to_string();
+    let err = read_gif(&path).expect_err("refused").to_string();
     assert!(err.contains("65535x65535"), "{err}");
 }
