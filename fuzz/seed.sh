@@ -4,8 +4,12 @@
 set -euo pipefail
 c=fuzz/corpus
 mkdir -p $c/gltf $c/bvh $c/aseprite $c/mdd $c/pc2 $c/mcc
-cp assets/gltf/*.glb assets/gltf/*.gltf $c/gltf/
-find assets/gltf -mindepth 2 -name '*.gltf' -exec cp {} $c/gltf/ \;
+# glTF: small seeds only (executions per second fall with seed size): the bundled .gltf
+# files packed with their buffers into self-contained .glb files, and the small .glb assets.
+for f in assets/gltf/*.gltf $(find assets/gltf -mindepth 2 -name '*.gltf'); do
+  python3 fuzz/small_glb.py "$f" "$c/gltf/$(basename "$f" .gltf).glb"
+done
+find assets/gltf -maxdepth 1 -name '*.glb' -size -64k -exec cp {} $c/gltf/ \;
 # Keep BVH seeds small: the head of each file with a short MOTION block.
 for f in assets/bvh/*.bvh; do
   awk '/^Frames:/{print "Frames: 3"; next} {print} /^Frame Time/{n=1; next} n{if(++k>=3) exit}' "$f" > "$c/bvh/$(basename "$f")"

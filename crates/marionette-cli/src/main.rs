@@ -92,7 +92,19 @@ fn quiet_runtime_dir() {
     }
 }
 
+/// A closed stdout (`marionette … | head`) ends the process quietly, as it does other
+/// command-line tools, instead of a panic in `println!` (exit 101).
+fn default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: restores the default disposition of SIGPIPE before any thread starts; Rust's
+    // runtime set it to "ignore".
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    default_sigpipe();
     let cli = Cli::parse();
     if let Some(root) = &cli.asset_root {
         if let Err(e) = load::set_asset_root(root) {
