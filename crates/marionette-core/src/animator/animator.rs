@@ -11,14 +11,14 @@ use crate::soa::{
 use crate::time::MasterClock;
 use crate::transform::Transform;
 
-use super::error::AnimatorError;
+use super::error::{finite, AnimatorError};
 use super::events::{AnimatorEvent, EventSink};
 use super::inertial::VELOCITY_PROBE_SECS;
 use super::layer::{
     with_scratch, Layer, LayerMode, LayerSpec, LayerState, Scratch, Transition, TransitionMode,
 };
 use super::motion::Play;
-use super::rig::{MotionId, Rig};
+use super::rig::{MotionId, MotionKind, Rig};
 use super::root_motion::{lerp_motion, RootMotion, RootMotionAccum};
 
 /// A skinning matrix as three rows of an affine 3×4 matrix (`row · (x, y, z, 1)`), the
@@ -96,6 +96,8 @@ pub struct Animator {
     events: EventSink,
     root_delta: RootMotion,
     root_total: RootMotionAccum,
+    /// Root motion since the last [`Animator::update`] (composed by [`Animator::update_more`]).
+    frame_root: RootMotion,
 }
 
 impl Animator {
@@ -149,6 +151,7 @@ impl Animator {
             events: EventSink::new(),
             root_delta: RootMotion::IDENTITY,
             root_total: RootMotionAccum::default(),
+            frame_root: RootMotion::IDENTITY,
             rig,
         };
         a.refresh();
@@ -384,8 +387,29 @@ impl Animator {
         } else {
             0.0
         };
-        let (t0, t1) = (self.time_secs, self.time_secs + dt);
         self.events.clear();
+        self.step(dt);
+        self.frame_root = self.root_delta;
+    }
+
+    /// Continues the last [`Animator::update`] by `dt_secs` more: the events crossed are
+    /// added to that update's, and [`Animator::root_motion_delta`] reports the motion since
+    /// its start. For one frame's update split at an instant where a command must land (a
+    /// state machine's exit time), so the result does not depend on where the frame ends.
+    /// Allocates nothing.
+    pub fn update_more(&mut self, dt_secs: f64) {
+        let dt = if dt_secs.is_finite() {
+            dt_secs.max(0.0)
+        } else {
+            0.0
+        };
+        self.step(dt);
+        self.root_delta = self.frame_root.then(&self.root_delta);
+        self.frame_root = self.root_delta;
+    }
+
+    fn step(&mut self, dt: f64) {
+        let (t0, t1) = (self.time_secs, self.time_secs + dt);
         for (i, layer) in self.layers.iter_mut().enumerate() {
             layer.advance(&self.rig, i, t0, t1, &mut self.events);
         }
@@ -394,6 +418,67 @@ impl Animator {
         if self.rig.root_motion.is_some() {
             self.root_total.apply(&self.root_delta);
         }
+    }
+
+    /// Cycles the motion `layer` plays (or transitions to) has travelled: its first clip's
+    /// progress over its duration (0 at the start of the clip, 1.5 half-way through its
+    /// second pass; reverse play counts up too). 0 when the layer plays nothing.
+    #[must_use]
+    pub fn motion_cycles(&self, layer: usize) -> f64 {
+        let Some(state) = self.layers.get(layer).and_then(|l| l.target_state()) else {
+            return 0.0;
+        };
+        let m = &state.members[0];
+        let d = m.playback.duration_secs();
+        if d > 0.0 {
+            m.progress_secs / d
+        } else {
+            0.0
+        }
+    }
+
+    /// Cycles per second of the motion `layer` plays (or transitions to) on its own clock
+    /// (0 when it holds or the layer plays nothing).
+    #[must_use]
+    pub fn motion_cycles_per_sec(&self, layer: usize) -> f64 {
+        let Some(state) = self.layers.get(layer).and_then(|l| l.target_state()) else {
+            return 0.0;
+        };
+        let c = state.cycle_secs(&self.rig);
+        if c.is_finite() && c > 0.0 {
+            1.0 / c
+        } else {
+            0.0
+        }
+    }
+
+    /// Sets the parameter of the 2D blend space `layer` plays (see
+    /// [`Rig::add_blend_space_2d`]).
+    pub fn set_blend_parameters_2d(
+        &mut self,
+        layer: usize,
+        parameter: glam::Vec2,
+    ) -> Result<(), AnimatorError> {
+        let l = self.layer_index(layer)?;
+        finite("blend parameter x", f64::from(parameter.x))?;
+        finite("blend parameter y", f64::from(parameter.y))?;
+        let rig = &self.rig;
+        let state = self.layers[l]
+            .target_state_mut()
+            .ok_or_else(|| AnimatorError::Invalid("the layer plays nothing".into()))?;
+        let MotionKind::Space2D(space) = &rig.motions[state.motion.0 as usize].kind else {
+            return Err(AnimatorError::Invalid(format!(
+                "'{}' is not a 2D blend space",
+                rig.motion_name(state.motion)
+            )));
+        };
+        let mut weights = [0.0f32; super::MAX_MEMBERS];
+        space.weights(parameter, &mut weights);
+        // Members follow the space's points in order.
+        for (m, &w) in state.members_mut().iter_mut().zip(&weights) {
+            m.weight = w;
+        }
+        Ok(())
     }
 
     /// Advances to global time `global_secs` of the master clock the character was spawned

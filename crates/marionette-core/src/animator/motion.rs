@@ -219,6 +219,12 @@ impl MotionState {
                 }
                 (space.points().len(), true)
             }
+            MotionKind::Space2D(space) => {
+                for (i, &(_, c)) in space.points().iter().enumerate() {
+                    add(i, c as u32, if i == 0 { 1.0 } else { 0.0 }, None)?;
+                }
+                (space.points().len(), true)
+            }
         };
         self.motion = motion;
         self.count = count;

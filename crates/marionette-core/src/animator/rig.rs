@@ -9,6 +9,7 @@ use glam::Vec4;
 use crate::blend::JointMask;
 use crate::clip::Clip;
 use crate::events::{ClipEvent, EventTrack};
+use crate::graph::BlendSpace2D;
 use crate::model::Model;
 use crate::soa::{inverse_binds_are_affine, soa_mask, to_soa, SoaClip, SoaCursor, SoaTransform};
 use crate::sync::{BlendSpace1D, SyncMarkers};
@@ -37,6 +38,8 @@ pub(crate) enum MotionKind {
     },
     /// Clips on a parameter axis; always phase-synced.
     Space1D(BlendSpace1D),
+    /// Clips on a parameter plane; always phase-synced.
+    Space2D(BlendSpace2D),
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -299,6 +302,35 @@ impl Rig {
         check_members(self, name, points.iter().map(|p| p.1), points.len())?;
         let space = BlendSpace1D::new(points.to_vec())?;
         Ok(self.push_motion(name, MotionKind::Space1D(space)))
+    }
+
+    /// Adds a 2D blend space (freeform or grid, [`BlendSpace2D`]); its clips are
+    /// phase-synced. [`super::Animator::set_blend_parameters_2d`] moves its parameter.
+    pub fn add_blend_space_2d(
+        &mut self,
+        name: &str,
+        space: BlendSpace2D,
+    ) -> Result<MotionId, AnimatorError> {
+        let points = space.points();
+        check_members(self, name, points.iter().map(|p| p.1), points.len())?;
+        Ok(self.push_motion(name, MotionKind::Space2D(space)))
+    }
+
+    /// Number of blend parameters of `motion`: 1 for a 1D blend space, 2 for a 2D one, 0
+    /// otherwise (and for ids past the rig's motions).
+    #[must_use]
+    pub fn blend_space_dims(&self, motion: MotionId) -> usize {
+        match self.motions.get(motion.0 as usize).map(|m| &m.kind) {
+            Some(MotionKind::Space1D(_)) => 1,
+            Some(MotionKind::Space2D(_)) => 2,
+            _ => 0,
+        }
+    }
+
+    /// Number of motions (clips, blends and spaces).
+    #[must_use]
+    pub fn motion_count(&self) -> usize {
+        self.motions.len()
     }
 
     fn push_motion(&mut self, name: &str, kind: MotionKind) -> MotionId {
