@@ -5,6 +5,7 @@ mod bake_sprites;
 mod bench;
 mod compress;
 mod events;
+mod graph_args;
 mod info;
 mod load;
 mod playback_args;

@@ -35,6 +35,8 @@ pub struct PlaybackArgs {
     /// Restrict the `--blend` and `--additive` clips to this joint's subtree.
     #[arg(long)]
     pub mask: Option<String>,
+    #[command(flatten)]
+    pub graph: crate::graph_args::GraphArgs,
 }
 
 /// Splits `NAME:WEIGHT`; `what` names the option in errors. Without `:WEIGHT`, `None`.

@@ -52,7 +52,8 @@ pub struct RenderArgs {
     #[arg(long, default_value = "640x480", value_parser = parse_pair, allow_hyphen_values = true)]
     pub size: (u32, u32),
     /// Length in seconds of global time (default: one cycle of the clip, its duration over
-    /// |rate|, twice that for pingpong; or the end of the timeline).
+    /// |rate|, twice that for pingpong; or the end of the timeline; with --graph, one
+    /// second past the last input).
     #[arg(long, allow_negative_numbers = true)]
     pub seconds: Option<f32>,
     /// Draw bones and joints on top.
@@ -87,11 +88,25 @@ enum Poses {
     Rest,
     Plan(Plan, Box<SequencePlayer>),
     Timeline(Timeline, Box<SequencePlayer>),
+    Graph(Box<marionette_script::GraphRun>),
 }
 
 impl Poses {
     fn new(args: &RenderArgs, asset: &Asset) -> Result<Poses, String> {
         let given = playback_flags_given(args.clip.is_some(), &args.playback, LOOP_DEFAULT);
+        if let Some(graph) = &args.playback.graph.graph {
+            let mut given = given;
+            if args.timeline.is_some() {
+                given.push("--timeline");
+            }
+            if args.rest {
+                given.push("--rest");
+            }
+            crate::graph_args::refuse_with(&given)?;
+            let inputs = args.playback.graph.inputs.as_deref();
+            let run = crate::graph_args::load_run(graph, inputs, asset)?;
+            return Ok(Poses::Graph(Box::new(run)));
+        }
         if let Some(path) = &args.timeline {
             let shown = path.display().to_string();
             if !given.is_empty() {
@@ -144,6 +159,7 @@ impl Poses {
             Poses::Rest => Ok((0.0, true)),
             Poses::Plan(p, _) => Ok((p.cycle_secs(asset)?, p.loops())),
             Poses::Timeline(t, _) => Ok((t.end_secs(asset)?, t.loops())),
+            Poses::Graph(run) => Ok((crate::graph_args::default_span_secs(run), false)),
         }
     }
 
@@ -155,6 +171,12 @@ impl Poses {
                 model
                     .reset_to_rest(out)
                     .and_then(|_| model.finish_pose(out))
+                    .map_err(|e| e.to_string())
+            }
+            Poses::Graph(run) => {
+                run.seek(t)?;
+                run.animator()
+                    .write_pose_buffers(out)
                     .map_err(|e| e.to_string())
             }
             Poses::Plan(_, player) | Poses::Timeline(_, player) => {

@@ -84,6 +84,9 @@ pub struct SampleOut {
     pub weights: Vec<WeightsOut>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub root_motion: Option<RootMotionOut>,
+    /// `--graph`: each layer's state and transition in flight.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub states: Option<Vec<crate::graph_args::StateOut>>,
 }
 
 #[derive(Serialize)]
@@ -169,6 +172,7 @@ pub fn capture(asset: &Asset, time: f64, buffers: &PoseBuffers) -> Result<Sample
         meshes,
         weights,
         root_motion: None,
+        states: None,
     })
 }
 
@@ -240,6 +244,9 @@ pub fn sample_player(
 }
 
 pub fn run(args: &SampleArgs) -> Result<(), String> {
+    if let Some(graph) = &args.playback.graph.graph {
+        return crate::graph_args::sample(args, graph);
+    }
     if let Some(timeline) = &args.timeline {
         return crate::timeline::run(args, timeline);
     }

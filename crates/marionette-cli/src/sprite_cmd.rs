@@ -70,9 +70,10 @@ pub fn playback(args: &PlaybackArgs, duration_secs: f64, what: &str) -> Result<P
         || args.sync.is_some()
         || args.additive.is_some()
         || args.mask.is_some()
+        || args.graph.graph.is_some()
     {
         return Err(format!(
-            "--blend, --sync, --additive and --mask apply to skeletal clips, not to {what}"
+            "--blend, --sync, --additive, --mask and --graph apply to skeletal clips, not to {what}"
         ));
     }
     let mode: LoopMode = args.loop_mode.parse().map_err(|e| format!("--loop: {e}"))?;

@@ -323,6 +323,7 @@ impl Timeline {
                 sync: sync.then(|| "phase".to_string()),
                 additive: None,
                 mask: None,
+                graph: Default::default(),
             };
             let plan = Plan::new(asset, &clip_arg, &args).map_err(fail)?;
             let motion = plan

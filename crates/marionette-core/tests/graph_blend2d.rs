@@ -142,6 +142,7 @@ fn a_2d_state_at_a_point_shows_that_clip_alone() {
             motion,
             play: Play::default(),
             drive: Drive::Space2D(ParamId(0), ParamId(1)),
+            layer_weight: None,
         }],
         transitions: vec![],
         entry: 0,

@@ -20,6 +20,7 @@ fn state(name: &str, clip: u32, play: Play) -> StateDef {
         motion: MotionId(clip),
         play,
         drive: Drive::Fixed,
+        layer_weight: None,
     }
 }
 

@@ -57,6 +57,7 @@ fn graph_updates_allocate_nothing() {
         motion,
         play: Play::default(),
         drive,
+        layer_weight: None,
     };
     let m = MachineDef {
         name: "base".into(),

@@ -109,9 +109,13 @@ impl GraphInstance {
         let now = animator.time_secs();
         for (mi, m) in def.machines().iter().enumerate() {
             let s = &m.states[m.entry];
-            animator.play(m.layer, s.motion, &s.play).map_err(|e| {
+            let bad = |e: crate::AnimatorError| {
                 GraphError::at(Place::Machine(mi), format!("layer '{}': {e}", m.name))
-            })?;
+            };
+            animator.play(m.layer, s.motion, &s.play).map_err(bad)?;
+            if let Some(w) = s.layer_weight {
+                animator.set_layer_weight(m.layer, w, 0.0).map_err(bad)?;
+            }
             g.machines.push(MachineRun {
                 state: m.entry as u16,
                 flight: None,
@@ -359,6 +363,10 @@ impl GraphInstance {
         // Checked when the graph was built; a refusal leaves the layer as it was.
         let started = animator.transition(m.layer, to.motion, &to.play, &t.blend);
         debug_assert!(started.is_ok(), "{started:?}");
+        if let Some(w) = to.layer_weight {
+            // Checked finite when the graph was built; the range by the layer's mode.
+            let _ = animator.set_layer_weight(m.layer, w, t.blend.duration_secs);
+        }
         for c in &t.conditions {
             if let Condition::Trigger(p) = c {
                 self.values[p.0 as usize] = 0.0;

@@ -34,6 +34,10 @@ pub struct StateDef {
     pub play: Play,
     /// Blend-space parameters.
     pub drive: Drive,
+    /// The layer's weight while in this state (faded over the transition into it);
+    /// `None` leaves it as it is. A state of weight 0 lets the layers below show (an
+    /// upper-body layer between punches).
+    pub layer_weight: Option<f32>,
 }
 
 /// A transition between states.
@@ -296,6 +300,9 @@ fn check_machine(
             return Err(bad(format!("motion #{} does not exist", s.motion.0)));
         }
         s.play.validate().map_err(|e| bad(e.to_string()))?;
+        if let Some(w) = s.layer_weight.filter(|w| !w.is_finite()) {
+            return Err(bad(format!("layer weight {w} is not finite")));
+        }
         let dims = rig.blend_space_dims(s.motion);
         let motion = rig.motion_name(s.motion);
         match s.drive {

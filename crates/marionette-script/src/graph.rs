@@ -1,0 +1,787 @@
+//! Character graph files (TOML; the schema is `docs/GRAPHS.md`): parameters, blends and
+//! blend spaces, layers with their state machines, root motion — read into a
+//! [`CharacterGraph`].
+
+use std::collections::HashMap;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use glam::Vec2;
+use marionette_core::animator::{LayerSpec, Rig, RootMotionSettings, SyncMode, Transition};
+use marionette_core::graph::{
+    BlendSpace2D, Compare, Condition, Drive, GraphDef, MachineDef, ParamDef, ParamId, ParamKind,
+    Place, StateDef, TransitionDef,
+};
+use marionette_core::{
+    Clip, FadeCurve, Interpolation, JointMask, LoopMode, Model, MorphWeightsTrack, MotionId, Play,
+};
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::error::{ScriptError, Source};
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GraphFile {
+    asset: Option<Spanned<String>>,
+    #[serde(default)]
+    parameters: Vec<ParamSpec>,
+    root_motion: Option<RootSpec>,
+    #[serde(default, rename = "motion")]
+    motions: Vec<MotionSpec>,
+    #[serde(default, rename = "layer")]
+    layers: Vec<LayerFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ParamSpec {
+    name: Spanned<String>,
+    #[serde(rename = "type")]
+    kind: Spanned<String>,
+    default: Option<Spanned<toml::Value>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RootSpec {
+    joint: Spanned<String>,
+}
+
+#[derive(Deserialize, Clone)]
+#[serde(untagged)]
+enum ClipRef {
+    Index(i64),
+    Name(String),
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum At {
+    X(f32),
+    Xy([f32; 2]),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PointSpec {
+    clip: Spanned<ClipRef>,
+    at: Spanned<At>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ClipWeight {
+    clip: Spanned<ClipRef>,
+    weight: Spanned<f32>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MotionSpec {
+    name: Spanned<String>,
+    kind: Spanned<String>,
+    parameter: Option<Spanned<String>>,
+    parameters: Option<Vec<Spanned<String>>>,
+    #[serde(default)]
+    points: Vec<PointSpec>,
+    #[serde(default)]
+    clips: Vec<ClipWeight>,
+    sync: Option<bool>,
+    xs: Option<Vec<f32>>,
+    ys: Option<Vec<f32>>,
+    #[serde(default)]
+    cells: Vec<Spanned<ClipRef>>,
+    slot: Option<Spanned<i64>>,
+    weights: Option<Spanned<Vec<f32>>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LayerFile {
+    name: Spanned<String>,
+    mode: Option<Spanned<String>>,
+    weight: Option<Spanned<f32>>,
+    mask: Option<Spanned<String>>,
+    entry: Spanned<String>,
+    #[serde(default, rename = "state")]
+    states: Vec<StateFile>,
+    #[serde(default, rename = "transition")]
+    transitions: Vec<TransitionFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StateFile {
+    name: Spanned<String>,
+    motion: Spanned<ClipRef>,
+    rate: Option<f64>,
+    #[serde(rename = "loop")]
+    loop_mode: Option<Spanned<String>>,
+    start: Option<f64>,
+    weight: Option<Spanned<f32>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TransitionFile {
+    from: Spanned<String>,
+    to: Spanned<String>,
+    #[serde(default)]
+    when: Vec<Spanned<String>>,
+    exit_time: Option<f64>,
+    duration: Option<f64>,
+    curve: Option<Spanned<String>>,
+    sync: Option<Spanned<String>>,
+    mode: Option<Spanned<String>>,
+    priority: Option<i32>,
+    interruptible: Option<bool>,
+}
+
+/// A character graph read from a file: the rig it plays (the model's clips, the file's
+/// blends and blend spaces, its root motion), the animator's layers, and the validated
+/// graph of one state machine per layer.
+#[derive(Clone, Debug)]
+pub struct CharacterGraph {
+    /// The file's default asset (`asset = "…"`, relative to the graph file's folder).
+    pub asset: Option<PathBuf>,
+    /// The rig (its model is the asset's, plus any morph poses the file defines).
+    pub rig: Arc<Rig>,
+    /// The animator's layers, in the file's order.
+    pub layers: Vec<LayerSpec>,
+    /// The parameters and machines.
+    pub def: Arc<GraphDef>,
+}
+
+/// Only the `asset` key of a graph file, resolved against `folder` (the graph file's), so
+/// a caller can load the asset before parsing the rest.
+pub fn default_asset(
+    file: &str,
+    text: &str,
+    folder: &Path,
+) -> Result<Option<PathBuf>, ScriptError> {
+    let src = Source { file, text };
+    let table: toml::Table = toml::from_str(text).map_err(|e| src.toml(&e))?;
+    match table.get("asset") {
+        None => Ok(None),
+        Some(toml::Value::String(a)) => Ok(Some(folder.join(a))),
+        Some(_) => Err(src.error(&(0..0), "`asset` must be a path (a string)")),
+    }
+}
+
+/// What a parsed motion needs from its states.
+struct MotionInfo {
+    id: MotionId,
+    params: Vec<Spanned<String>>,
+}
+
+struct Builder<'a> {
+    src: Source<'a>,
+    model: &'a Model,
+    params: Vec<ParamDef>,
+    param_spans: Vec<Range<usize>>,
+}
+
+fn parse_loop(src: &Source, s: &Spanned<String>) -> Result<LoopMode, ScriptError> {
+    s.get_ref()
+        .parse()
+        .map_err(|e| src.error(&s.span(), format!("loop: {e}")))
+}
+
+impl Builder<'_> {
+    fn err(&self, span: &Range<usize>, message: impl Into<String>) -> ScriptError {
+        self.src.error(span, message)
+    }
+
+    fn clip(&self, r: &Spanned<ClipRef>) -> Result<usize, ScriptError> {
+        let clips = &self.model.clips;
+        match r.get_ref() {
+            ClipRef::Index(i) => usize::try_from(*i)
+                .ok()
+                .filter(|&i| i < clips.len())
+                .ok_or_else(|| {
+                    self.err(
+                        &r.span(),
+                        format!("clip {i} out of range ({} clips)", clips.len()),
+                    )
+                }),
+            ClipRef::Name(n) => clips.iter().position(|c| &c.name == n).ok_or_else(|| {
+                let names: Vec<&str> = clips.iter().map(|c| c.name.as_str()).collect();
+                self.err(
+                    &r.span(),
+                    format!("no clip '{n}' (clips: {})", names.join(", ")),
+                )
+            }),
+        }
+    }
+
+    fn param(
+        &self,
+        name: &Spanned<String>,
+        kind: Option<ParamKind>,
+    ) -> Result<ParamId, ScriptError> {
+        let Some(i) = self.params.iter().position(|p| &p.name == name.get_ref()) else {
+            let names: Vec<&str> = self.params.iter().map(|p| p.name.as_str()).collect();
+            return Err(self.err(
+                &name.span(),
+                format!(
+                    "unknown parameter '{}' (parameters: {})",
+                    name.get_ref(),
+                    if names.is_empty() {
+                        "none".to_string()
+                    } else {
+                        names.join(", ")
+                    }
+                ),
+            ));
+        };
+        if let Some(k) = kind {
+            if self.params[i].kind != k {
+                return Err(self.err(
+                    &name.span(),
+                    format!(
+                        "parameter '{}' is a {}, not a {}",
+                        name.get_ref(),
+                        kind_name(self.params[i].kind),
+                        kind_name(k)
+                    ),
+                ));
+            }
+        }
+        Ok(ParamId(i as u16))
+    }
+
+    /// `"jump"`, `"!grounded"`, `"speed > 0.5"` (`>`, `>=`, `<`, `<=`).
+    fn condition(&self, s: &Spanned<String>) -> Result<Condition, ScriptError> {
+        let text = s.get_ref().trim();
+        let span = s.span();
+        for (op, compare) in [
+            (">=", Compare::GreaterOrEqual),
+            ("<=", Compare::LessOrEqual),
+            (">", Compare::Greater),
+            ("<", Compare::Less),
+        ] {
+            if let Some((name, value)) = text.split_once(op) {
+                let name = Spanned::new(span.clone(), name.trim().to_string());
+                let param = self.param(&name, Some(ParamKind::Float))?;
+                let value: f32 = value
+                    .trim()
+                    .parse()
+                    .ok()
+                    .filter(|v: &f32| v.is_finite())
+                    .ok_or_else(|| {
+                        self.err(
+                            &span,
+                            format!(
+                                "condition '{text}': '{}' is not a finite number",
+                                value.trim()
+                            ),
+                        )
+                    })?;
+                return Ok(Condition::Float {
+                    param,
+                    compare,
+                    value,
+                });
+            }
+        }
+        let (name, negated) = match text.strip_prefix('!') {
+            Some(n) => (n.trim(), true),
+            None => (text, false),
+        };
+        let name = Spanned::new(span.clone(), name.to_string());
+        let param = self.param(&name, None)?;
+        match self.params[param.0 as usize].kind {
+            ParamKind::Bool => Ok(Condition::Bool {
+                param,
+                value: !negated,
+            }),
+            ParamKind::Trigger if !negated => Ok(Condition::Trigger(param)),
+            ParamKind::Trigger => Err(self.err(
+                &span,
+                format!("condition '{text}': a trigger cannot be negated"),
+            )),
+            ParamKind::Float => Err(self.err(
+                &span,
+                format!(
+                    "condition '{text}': '{}' is a float; compare it (e.g. \"{} > 0.5\")",
+                    name.get_ref(),
+                    name.get_ref()
+                ),
+            )),
+        }
+    }
+}
+
+fn kind_name(k: ParamKind) -> &'static str {
+    match k {
+        ParamKind::Float => "float",
+        ParamKind::Bool => "bool",
+        ParamKind::Trigger => "trigger",
+    }
+}
+
+fn words(s: &Spanned<String>) -> (&str, Range<usize>) {
+    (s.get_ref().as_str(), s.span())
+}
+
+impl CharacterGraph {
+    /// Parses `text` (the graph file labelled `file`, in folder `folder`) for `model`.
+    pub fn parse(
+        file: &str,
+        text: &str,
+        folder: &Path,
+        model: Arc<Model>,
+    ) -> Result<CharacterGraph, ScriptError> {
+        let src = Source { file, text };
+        let spec: GraphFile = toml::from_str(text).map_err(|e| src.toml(&e))?;
+        let mut b = Builder {
+            src,
+            model: &model,
+            params: Vec::new(),
+            param_spans: Vec::new(),
+        };
+        // Parameters.
+        for p in &spec.parameters {
+            let (name, span) = words(&p.name);
+            if b.params.iter().any(|q| q.name == name) {
+                return Err(b.err(&span, format!("parameter '{name}' is defined twice")));
+            }
+            let kind = match p.kind.get_ref().as_str() {
+                "float" => ParamKind::Float,
+                "bool" => ParamKind::Bool,
+                "trigger" => ParamKind::Trigger,
+                other => {
+                    return Err(b.err(
+                        &p.kind.span(),
+                        format!(
+                            "parameter '{name}': type '{other}' (expected float, bool or trigger)"
+                        ),
+                    ))
+                }
+            };
+            let default = match (&p.default, kind) {
+                (None, _) => 0.0,
+                (Some(v), ParamKind::Float) => match v.get_ref() {
+                    toml::Value::Float(x) => *x as f32,
+                    toml::Value::Integer(x) => *x as f32,
+                    _ => {
+                        return Err(b.err(
+                            &v.span(),
+                            format!("parameter '{name}': default must be a number"),
+                        ))
+                    }
+                },
+                (Some(v), ParamKind::Bool) => match v.get_ref() {
+                    toml::Value::Boolean(x) => f32::from(u8::from(*x)),
+                    _ => {
+                        return Err(b.err(
+                            &v.span(),
+                            format!("parameter '{name}': default must be true or false"),
+                        ))
+                    }
+                },
+                (Some(v), ParamKind::Trigger) => {
+                    return Err(b.err(
+                        &v.span(),
+                        format!("parameter '{name}': a trigger has no default"),
+                    ))
+                }
+            };
+            if !default.is_finite() {
+                return Err(b.err(
+                    &span,
+                    format!("parameter '{name}': default {default} is not finite"),
+                ));
+            }
+            b.params.push(ParamDef {
+                name: name.to_string(),
+                kind,
+                default,
+            });
+            b.param_spans.push(span);
+        }
+        // Morph poses become clips of a copy of the model.
+        let mut model_out = (*model).clone();
+        for m in spec.motions.iter().filter(|m| m.kind.get_ref() == "morph") {
+            let (name, span) = words(&m.name);
+            let bad = |msg: String| b.err(&span, format!("motion '{name}': {msg}"));
+            let slot = m
+                .slot
+                .as_ref()
+                .ok_or_else(|| bad("a morph pose needs `slot`".into()))?;
+            let s = usize::try_from(*slot.get_ref())
+                .ok()
+                .and_then(|s| model.morph_slots.get(s).map(|d| (s, d)))
+                .ok_or_else(|| {
+                    bad(format!(
+                        "morph slot {} does not exist ({} slots)",
+                        slot.get_ref(),
+                        model.morph_slots.len()
+                    ))
+                })?;
+            let weights = m
+                .weights
+                .as_ref()
+                .ok_or_else(|| bad("a morph pose needs `weights`".into()))?;
+            if weights.get_ref().len() != s.1.count as usize {
+                return Err(bad(format!(
+                    "{} weights for morph slot {} of {} targets",
+                    weights.get_ref().len(),
+                    s.0,
+                    s.1.count
+                )));
+            }
+            let mut values = weights.get_ref().clone();
+            values.extend_from_within(..);
+            let track = MorphWeightsTrack::new(
+                name,
+                s.0 as u32,
+                Interpolation::Linear,
+                vec![0.0, 1.0],
+                values,
+                s.1.count as usize,
+            )
+            .map_err(|e| bad(e.to_string()))?;
+            if model_out.clips.iter().any(|c| c.name == name) {
+                return Err(bad("a clip already has this name".into()));
+            }
+            model_out
+                .clips
+                .push(Clip::new(name, vec![], vec![], vec![], vec![track]));
+        }
+        let model = Arc::new(model_out);
+        b.model = &model;
+        let mut rig = Rig::new(model.clone()).map_err(|e| b.err(&(0..0), e.to_string()))?;
+        if let Some(r) = &spec.root_motion {
+            let (joint, span) = words(&r.joint);
+            let j = model.skeleton.find_by_name(joint).ok_or_else(|| {
+                b.err(
+                    &span,
+                    format!("root_motion: no joint '{joint}' in the skeleton"),
+                )
+            })?;
+            rig.set_root_motion(RootMotionSettings::new(j))
+                .map_err(|e| b.err(&span, format!("root_motion: {e}")))?;
+        }
+        // Blends and blend spaces.
+        let mut motions: HashMap<String, MotionInfo> = HashMap::new();
+        for m in &spec.motions {
+            let (name, span) = words(&m.name);
+            let bad = |msg: String| b.err(&span, format!("motion '{name}': {msg}"));
+            if motions.contains_key(name) {
+                return Err(bad("defined twice".into()));
+            }
+            let kind = m.kind.get_ref().as_str();
+            let one_param = |m: &MotionSpec| -> Result<Vec<Spanned<String>>, ScriptError> {
+                let p = m
+                    .parameter
+                    .as_ref()
+                    .ok_or_else(|| bad(format!("a {kind} needs `parameter`")))?;
+                b.param(p, Some(ParamKind::Float))?;
+                Ok(vec![p.clone()])
+            };
+            let two_params = |m: &MotionSpec| -> Result<Vec<Spanned<String>>, ScriptError> {
+                let p = m
+                    .parameters
+                    .as_ref()
+                    .filter(|p| p.len() == 2)
+                    .ok_or_else(|| bad(format!("a {kind} needs `parameters = [\"x\", \"y\"]`")))?;
+                for q in p {
+                    b.param(q, Some(ParamKind::Float))?;
+                }
+                Ok(p.clone())
+            };
+            let (id, params) = match kind {
+                "blend" => {
+                    let mut clips = Vec::new();
+                    for c in &m.clips {
+                        clips.push((b.clip(&c.clip)?, *c.weight.get_ref()));
+                    }
+                    let id = rig
+                        .add_blend(name, &clips, m.sync.unwrap_or(false))
+                        .map_err(|e| bad(e.to_string()))?;
+                    (id, Vec::new())
+                }
+                "space1d" => {
+                    let params = one_param(m)?;
+                    let mut points = Vec::new();
+                    for p in &m.points {
+                        let At::X(x) = p.at.get_ref() else {
+                            return Err(b.err(&p.at.span(), format!("motion '{name}': a 1D point is `at = NUMBER`")));
+                        };
+                        points.push((*x, b.clip(&p.clip)?));
+                    }
+                    let id = rig.add_blend_space_1d(name, &points).map_err(|e| bad(e.to_string()))?;
+                    (id, params)
+                }
+                "freeform" => {
+                    let params = two_params(m)?;
+                    let mut points = Vec::new();
+                    for p in &m.points {
+                        let At::Xy([x, y]) = p.at.get_ref() else {
+                            return Err(b.err(&p.at.span(), format!("motion '{name}': a 2D point is `at = [X, Y]`")));
+                        };
+                        points.push((Vec2::new(*x, *y), b.clip(&p.clip)?));
+                    }
+                    let space = BlendSpace2D::freeform(&points).map_err(|e| bad(e.to_string()))?;
+                    let id = rig.add_blend_space_2d(name, space).map_err(|e| bad(e.to_string()))?;
+                    (id, params)
+                }
+                "grid" => {
+                    let params = two_params(m)?;
+                    let (Some(xs), Some(ys)) = (&m.xs, &m.ys) else {
+                        return Err(bad("a grid needs `xs`, `ys` and `cells`".into()));
+                    };
+                    let mut cells = Vec::new();
+                    for c in &m.cells {
+                        cells.push(b.clip(c)?);
+                    }
+                    let space = BlendSpace2D::grid(xs, ys, &cells).map_err(|e| bad(e.to_string()))?;
+                    let id = rig.add_blend_space_2d(name, space).map_err(|e| bad(e.to_string()))?;
+                    (id, params)
+                }
+                "morph" => (
+                    rig.find(name).map_err(|e| bad(e.to_string()))?,
+                    Vec::new(),
+                ),
+                other => {
+                    return Err(b.err(
+                        &m.kind.span(),
+                        format!("motion '{name}': kind '{other}' (expected blend, space1d, freeform, grid or morph)"),
+                    ))
+                }
+            };
+            motions.insert(name.to_string(), MotionInfo { id, params });
+        }
+        // Layers and machines.
+        if spec.layers.is_empty() {
+            return Err(b.err(&(0..0), "a graph needs at least one [[layer]]"));
+        }
+        let mut layers = Vec::new();
+        let mut machines = Vec::new();
+        // Spans for the core's places: per machine, state names and transition `from`s.
+        let mut state_spans: Vec<Vec<Range<usize>>> = Vec::new();
+        let mut transition_spans: Vec<Vec<Range<usize>>> = Vec::new();
+        let mut layer_spans = Vec::new();
+        for (li, l) in spec.layers.iter().enumerate() {
+            let (lname, lspan) = words(&l.name);
+            if spec.layers[..li].iter().any(|o| o.name.get_ref() == lname) {
+                return Err(b.err(&lspan, format!("layer '{lname}' is defined twice")));
+            }
+            let mode = l.mode.as_ref().map_or("override", |m| m.get_ref().as_str());
+            let weight = l.weight.as_ref().map_or(1.0, |w| *w.get_ref());
+            let mask = match &l.mask {
+                None => None,
+                Some(j) => Some(
+                    JointMask::subtree_by_name(&model.skeleton, j.get_ref()).map_err(|_| {
+                        b.err(
+                            &j.span(),
+                            format!(
+                                "layer '{lname}': mask: no joint '{}' in the skeleton",
+                                j.get_ref()
+                            ),
+                        )
+                    })?,
+                ),
+            };
+            let spec_l = match mode {
+                "override" => LayerSpec {
+                    mask,
+                    ..LayerSpec::base(lname)
+                },
+                "additive" => LayerSpec::additive(lname, weight, mask),
+                other => {
+                    let span = l.mode.as_ref().map_or(lspan.clone(), |m| m.span());
+                    return Err(b.err(
+                        &span,
+                        format!("layer '{lname}': mode '{other}' (expected override or additive)"),
+                    ));
+                }
+            };
+            let spec_l = LayerSpec { weight, ..spec_l };
+            if mode == "override" && !(0.0..=1.0).contains(&weight) {
+                let span = l.weight.as_ref().map_or(lspan.clone(), |w| w.span());
+                return Err(b.err(
+                    &span,
+                    format!("layer '{lname}': weight {weight} is outside [0, 1]"),
+                ));
+            }
+            layers.push(spec_l);
+            // States.
+            let mut states = Vec::new();
+            let mut spans = Vec::new();
+            for s in &l.states {
+                let (sname, sspan) = words(&s.name);
+                let at = |span: &Range<usize>, msg: String| {
+                    b.err(span, format!("layer '{lname}' state '{sname}': {msg}"))
+                };
+                if states.iter().any(|o: &StateDef| o.name == sname) {
+                    return Err(at(&sspan, "defined twice".into()));
+                }
+                let (motion, params) = match s.motion.get_ref() {
+                    ClipRef::Name(n) if motions.contains_key(n) => {
+                        let info = &motions[n];
+                        (info.id, info.params.clone())
+                    }
+                    _ => (
+                        MotionId(b.clip(&s.motion).map_err(|e| ScriptError {
+                            message: format!(
+                                "layer '{lname}' state '{sname}': {} (nor a [[motion]])",
+                                e.message
+                            ),
+                            ..e
+                        })? as u32),
+                        Vec::new(),
+                    ),
+                };
+                let drive = match params.as_slice() {
+                    [] => Drive::Fixed,
+                    [p] => Drive::Space1D(b.param(p, Some(ParamKind::Float))?),
+                    [p, q] => Drive::Space2D(
+                        b.param(p, Some(ParamKind::Float))?,
+                        b.param(q, Some(ParamKind::Float))?,
+                    ),
+                    _ => Drive::Fixed,
+                };
+                let play = Play {
+                    rate: s.rate.unwrap_or(1.0),
+                    loop_mode: match &s.loop_mode {
+                        Some(m) => parse_loop(&b.src, m)?,
+                        None => LoopMode::Repeat,
+                    },
+                    start_ratio: s.start.unwrap_or(0.0),
+                    ..Play::default()
+                };
+                if let Some(w) = &s.weight {
+                    let v = *w.get_ref();
+                    if !v.is_finite() || (mode == "override" && !(0.0..=1.0).contains(&v)) {
+                        return Err(at(&w.span(), format!("layer weight {v} is outside [0, 1]")));
+                    }
+                }
+                states.push(StateDef {
+                    name: sname.to_string(),
+                    motion,
+                    play,
+                    drive,
+                    layer_weight: s.weight.as_ref().map(|w| *w.get_ref()),
+                });
+                spans.push(sspan);
+            }
+            let find_state = |n: &Spanned<String>, what: &str| {
+                states
+                    .iter()
+                    .position(|s| &s.name == n.get_ref())
+                    .ok_or_else(|| {
+                        let names: Vec<&str> = states.iter().map(|s| s.name.as_str()).collect();
+                        b.err(
+                            &n.span(),
+                            format!(
+                                "layer '{lname}': {what} '{}' is not a state (states: {})",
+                                n.get_ref(),
+                                names.join(", ")
+                            ),
+                        )
+                    })
+            };
+            let entry = find_state(&l.entry, "entry")?;
+            let mut transitions = Vec::new();
+            let mut tspans = Vec::new();
+            for t in &l.transitions {
+                let from = if t.from.get_ref() == "*" {
+                    None
+                } else {
+                    Some(find_state(&t.from, "from")?)
+                };
+                let to = find_state(&t.to, "to")?;
+                let label = format!(
+                    "layer '{lname}' transition {} -> {}",
+                    t.from.get_ref(),
+                    t.to.get_ref()
+                );
+                let opt = |s: &Option<Spanned<String>>,
+                           what: &str,
+                           allowed: &[&str]|
+                 -> Result<Option<String>, ScriptError> {
+                    match s {
+                        None => Ok(None),
+                        Some(v) if allowed.contains(&v.get_ref().as_str()) => {
+                            Ok(Some(v.get_ref().clone()))
+                        }
+                        Some(v) => Err(b.err(
+                            &v.span(),
+                            format!(
+                                "{label}: {what} '{}' (expected {})",
+                                v.get_ref(),
+                                allowed.join(", ")
+                            ),
+                        )),
+                    }
+                };
+                let curve = match opt(&t.curve, "curve", &["linear", "smoothstep"])?.as_deref() {
+                    Some("smoothstep") => FadeCurve::SmoothStep,
+                    _ => FadeCurve::Linear,
+                };
+                let sync = match opt(&t.sync, "sync", &["none", "phase", "markers"])?.as_deref() {
+                    Some("phase") => SyncMode::Phase,
+                    Some("markers") => SyncMode::Markers,
+                    _ => SyncMode::None,
+                };
+                let secs = t.duration.unwrap_or(0.0);
+                let blend = match opt(&t.mode, "mode", &["crossfade", "inertialize"])?.as_deref() {
+                    Some("inertialize") => Transition::inertialize(secs),
+                    _ => Transition::cross_fade(secs),
+                }
+                .synced(sync)
+                .with_curve(curve);
+                let mut conditions = Vec::new();
+                for c in &t.when {
+                    conditions.push(b.condition(c).map_err(|e| ScriptError {
+                        message: format!("{label}: {}", e.message),
+                        ..e
+                    })?);
+                }
+                transitions.push(TransitionDef {
+                    from,
+                    to,
+                    conditions,
+                    exit_time: t.exit_time,
+                    blend,
+                    priority: t.priority.unwrap_or(0),
+                    interruptible: t.interruptible.unwrap_or(true),
+                });
+                tspans.push(t.from.span());
+            }
+            machines.push(MachineDef {
+                name: lname.to_string(),
+                layer: li,
+                states,
+                transitions,
+                entry,
+            });
+            state_spans.push(spans);
+            transition_spans.push(tspans);
+            layer_spans.push(lspan);
+        }
+        let def = GraphDef::new(&rig, layers.len(), b.params.clone(), machines).map_err(|e| {
+            let span = match e.place {
+                Place::Graph => 0..0,
+                Place::Parameter(i) => b.param_spans[i].clone(),
+                Place::Machine(m) => layer_spans[m].clone(),
+                Place::State { machine, state } => state_spans[machine][state].clone(),
+                Place::Transition {
+                    machine,
+                    transition,
+                } => transition_spans[machine][transition].clone(),
+            };
+            b.err(&span, e.message)
+        })?;
+        Ok(CharacterGraph {
+            asset: spec.asset.map(|a| folder.join(a.get_ref())),
+            rig: Arc::new(rig),
+            layers,
+            def: Arc::new(def),
+        })
+    }
+}
