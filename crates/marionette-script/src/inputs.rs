@@ -7,6 +7,7 @@
 //! speed = 1.2       # a float parameter
 //! grounded = false  # a bool parameter
 //! jump = true       # a trigger: `true` fires it
+//! over = 0.5        # optional: the floats of this entry move there linearly over 0.5 s
 //! ```
 
 use marionette_core::graph::{GraphDef, ParamId, ParamKind};
@@ -41,6 +42,9 @@ pub struct InputEntry {
     pub time_secs: f64,
     /// The changes, in the file's key order.
     pub changes: Vec<(ParamId, InputValue)>,
+    /// Seconds over which the entry's floats move linearly to their new values (0: at
+    /// once).
+    pub over_secs: f64,
 }
 
 /// A parsed inputs file: entries in non-decreasing time order.
@@ -86,8 +90,24 @@ impl Inputs {
                     ));
                 }
             }
+            let over_secs = match entry.get("over") {
+                None => 0.0,
+                Some(v) => match v.get_ref() {
+                    toml::Value::Float(x) if x.is_finite() && *x >= 0.0 => *x,
+                    toml::Value::Integer(x) if *x >= 0 => *x as f64,
+                    _ => {
+                        return Err(src.error(
+                            &v.span(),
+                            format!("input {i}: over must be a number of seconds >= 0"),
+                        ))
+                    }
+                },
+            };
             let mut changes = Vec::new();
-            for (key, value) in entry.iter().filter(|(k, _)| k.as_str() != "time") {
+            for (key, value) in entry
+                .iter()
+                .filter(|(k, _)| k.as_str() != "time" && k.as_str() != "over")
+            {
                 let span = value.span();
                 let Some(p) = graph.find_param(key) else {
                     let names: Vec<&str> = graph.params().iter().map(|p| p.name.as_str()).collect();
@@ -124,6 +144,7 @@ impl Inputs {
             entries.push(InputEntry {
                 time_secs: t,
                 changes,
+                over_secs,
             });
         }
         Ok(Inputs { entries })

@@ -3,7 +3,7 @@
 //! again).
 
 use marionette_core::animator::Animator;
-use marionette_core::graph::{GraphInstance, MachineStatus};
+use marionette_core::graph::{GraphInstance, MachineStatus, ParamId};
 use marionette_core::AnimatorError;
 
 use crate::graph::CharacterGraph;
@@ -18,6 +18,8 @@ pub struct GraphRun {
     next_input: usize,
     /// Inputs were applied since the last update.
     pending: bool,
+    /// Floats moving linearly: (parameter, from, to, start, end seconds).
+    ramps: Vec<(ParamId, f32, f32, f64, f64)>,
     /// Largest step of one update, seconds (frames of a game; the result does not depend
     /// on it beyond the animator's own rounding).
     max_step_secs: f64,
@@ -34,6 +36,7 @@ impl GraphRun {
             instance,
             next_input: 0,
             pending: false,
+            ramps: Vec::new(),
             max_step_secs: 1.0 / 60.0,
         })
     }
@@ -84,8 +87,19 @@ impl GraphRun {
         (0..self.graph.def.machines().len()).map(move |m| self.instance.status(m, now))
     }
 
+    /// Sets the ramped floats to their values at `now`, dropping finished ramps.
+    fn apply_ramps(&mut self, now: f64) {
+        for &(p, from, to, t0, t1) in &self.ramps {
+            let x = ((now - t0) / (t1 - t0)).clamp(0.0, 1.0) as f32;
+            // Finite values of a float parameter (checked when the inputs were read).
+            let _ = self.instance.set_float(p, from + (to - from) * x);
+        }
+        self.ramps.retain(|r| now < r.4);
+    }
+
     fn step_to(&mut self, t: f64) {
         while self.animator.time_secs() < t {
+            self.apply_ramps(self.animator.time_secs());
             let dt = (t - self.animator.time_secs()).min(self.max_step_secs);
             let before = self.animator.time_secs();
             self.instance.update(&mut self.animator, dt);
@@ -107,6 +121,7 @@ impl GraphRun {
             self.instance = g;
             self.next_input = 0;
             self.pending = false;
+            self.ramps.clear();
         }
         while let Some(entry) = self.inputs.entries.get(self.next_input) {
             if entry.time_secs > secs {
@@ -115,9 +130,19 @@ impl GraphRun {
             let at = entry.time_secs;
             self.step_to(at);
             let entry = &self.inputs.entries[self.next_input];
+            let over = entry.over_secs;
             for &(p, v) in &entry.changes {
                 let r = match v {
-                    InputValue::Float(x) => self.instance.set_float(p, x),
+                    InputValue::Float(x) if over > 0.0 => {
+                        self.ramps.retain(|r| r.0 != p);
+                        self.ramps
+                            .push((p, self.instance.value(p), x, at, at + over));
+                        Ok(())
+                    }
+                    InputValue::Float(x) => {
+                        self.ramps.retain(|r| r.0 != p);
+                        self.instance.set_float(p, x)
+                    }
                     InputValue::Bool(b) => self.instance.set_bool(p, b),
                     InputValue::Fire => self.instance.fire(p),
                 };
