@@ -32,6 +32,16 @@ struct GraphFile {
     motions: Vec<MotionSpec>,
     #[serde(default, rename = "layer")]
     layers: Vec<LayerFile>,
+    #[serde(default, rename = "event")]
+    events: Vec<EventSpec>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EventSpec {
+    clip: Spanned<ClipRef>,
+    name: String,
+    time: Spanned<f64>,
 }
 
 #[derive(Deserialize)]
@@ -464,6 +474,32 @@ impl CharacterGraph {
             })?;
             rig.set_root_motion(RootMotionSettings::new(j))
                 .map_err(|e| b.err(&span, format!("root_motion: {e}")))?;
+        }
+        // Clip events (the animator reports them with the character time they fell on).
+        let mut per_clip: Vec<Vec<marionette_core::ClipEvent>> =
+            vec![Vec::new(); model.clips.len()];
+        for e in &spec.events {
+            let c = b.clip(&e.clip)?;
+            per_clip[c].push(marionette_core::ClipEvent {
+                name: e.name.clone(),
+                time_secs: *e.time.get_ref(),
+            });
+        }
+        for (c, events) in per_clip.into_iter().enumerate() {
+            if events.is_empty() {
+                continue;
+            }
+            let span = spec
+                .events
+                .iter()
+                .find(|e| b.clip(&e.clip).ok() == Some(c))
+                .map_or(0..0, |e| e.time.span());
+            rig.set_events(c, events).map_err(|e| {
+                b.err(
+                    &span,
+                    format!("event of clip '{}': {e}", model.clips[c].name),
+                )
+            })?;
         }
         // Blends and blend spaces.
         let mut motions: HashMap<String, MotionInfo> = HashMap::new();
