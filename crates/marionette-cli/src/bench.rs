@@ -113,6 +113,9 @@ struct Report {
     quantized: QuantizedRow,
     crowd: Vec<CrowdRow>,
     animator: AnimatorBlock,
+    /// Characters each running a 4-state machine with a 2D blend space, a transition in
+    /// flight (see [`state_machine_crowd`]).
+    state_machine_crowd: Vec<CrowdRow>,
 }
 
 /// Most characters a crowd may be timed with (memory grows with it).
@@ -481,6 +484,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             }
         }
     }
+    let state_machine_rows = state_machine_crowd(model, clip_a, clip_b, args)?;
     let report = Report {
         file: args.file.display().to_string(),
         clip: a.name.clone(),
@@ -518,6 +522,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             ns_per_character: animator_ns,
             crowd: animator_rows,
         },
+        state_machine_crowd: state_machine_rows,
     };
     if args.json {
         println!(
@@ -604,5 +609,150 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             r.characters, r.threads, r.ms_per_frame
         );
     }
+    for r in &report.state_machine_crowd {
+        println!(
+            "  state-machine crowd of {:>6}, {} thread(s): {:8.3} ms/frame",
+            r.characters, r.threads, r.ms_per_frame
+        );
+    }
     Ok(())
+}
+
+/// `"state_machine_crowd"`: per `--characters` × `--threads`, median milliseconds per frame
+/// (60 Hz) of characters each running a graph of 4 states — `Move` (a freeform 2D blend
+/// space over clips `a` and `b`, driven by two floats set every frame), `A`, `B`, `Hold` —
+/// with an `A → Move` transition in flight (phase-synced, half-way through a 1,000 s fade),
+/// the graph choosing transitions and driving the space on every update. Models without
+/// skins give no rows.
+fn state_machine_crowd(
+    model: &Arc<marionette_core::Model>,
+    clip_a: usize,
+    clip_b: usize,
+    args: &BenchArgs,
+) -> Result<Vec<CrowdRow>, String> {
+    use marionette_core::graph::{
+        BlendSpace2D, Compare, Condition, Drive, GraphDef, GraphInstance, MachineDef, ParamDef,
+        ParamId, StateDef, TransitionDef,
+    };
+    use rayon::prelude::*;
+    if model.skins.is_empty() {
+        return Ok(Vec::new());
+    }
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    let mut rig = Rig::new(model.clone()).map_err(|e| err(&e))?;
+    let space = BlendSpace2D::freeform(&[
+        (glam::Vec2::new(0.0, 0.0), clip_a),
+        (glam::Vec2::new(1.0, 0.0), clip_b),
+        (glam::Vec2::new(0.0, 1.0), clip_b),
+        (glam::Vec2::new(1.0, 1.0), clip_a),
+    ])
+    .map_err(|e| err(&e))?;
+    let plane = rig
+        .add_blend_space_2d("bench plane", space)
+        .map_err(|e| err(&e))?;
+    let rig = Arc::new(rig);
+    let (x, y, go, stop) = (ParamId(0), ParamId(1), ParamId(2), ParamId(3));
+    let state = |name: &str, motion, play, drive| StateDef {
+        name: name.into(),
+        motion,
+        play,
+        drive,
+        layer_weight: None,
+    };
+    let (ma, mb) = (MotionId(clip_a as u32), MotionId(clip_b as u32));
+    let machine = MachineDef {
+        name: "base".into(),
+        layer: 0,
+        states: vec![
+            state("A", ma, Play::repeat(1.0), Drive::Fixed),
+            state("Move", plane, Play::repeat(1.0), Drive::Space2D(x, y)),
+            state("B", mb, Play::repeat(1.0), Drive::Fixed),
+            state("Hold", mb, Play::repeat(0.5), Drive::Fixed),
+        ],
+        transitions: vec![
+            TransitionDef::new(
+                Some(0),
+                1,
+                Transition::cross_fade(1000.0).synced(SyncMode::Phase),
+            )
+            .when(Condition::Trigger(go)),
+            TransitionDef::new(Some(1), 2, Transition::cross_fade(0.3)).when(Condition::Float {
+                param: x,
+                compare: Compare::Greater,
+                value: 2.0,
+            }),
+            TransitionDef::new(Some(2), 3, Transition::cross_fade(0.3)).exit_at(4.0),
+            TransitionDef::new(None, 0, Transition::inertialize(0.2))
+                .when(Condition::Trigger(stop))
+                .priority(1),
+        ],
+        entry: 0,
+    };
+    let params = vec![
+        ParamDef::float("x", 0.0),
+        ParamDef::float("y", 0.0),
+        ParamDef::trigger("go"),
+        ParamDef::trigger("stop"),
+    ];
+    let def = Arc::new(GraphDef::new(&rig, 1, params, vec![machine]).map_err(|e| err(&e))?);
+    let layers = [LayerSpec::base("base")];
+    let character = |i: usize| -> Result<(Animator, GraphInstance), String> {
+        let mut a =
+            Animator::with_outputs(rig.clone(), &layers, Outputs::PALETTES).map_err(|e| err(&e))?;
+        let mut g = GraphInstance::new(def.clone(), &mut a).map_err(|e| err(&e))?;
+        let s = spread(i);
+        g.fire(go).map_err(|e| err(&e))?;
+        g.set_float(x, s.weight).map_err(|e| err(&e))?;
+        g.set_float(y, s.phase).map_err(|e| err(&e))?;
+        // Half-way through the fade into the 2D space.
+        g.update(&mut a, 500.0 + f64::from(s.phase));
+        Ok((a, g))
+    };
+    let frame = |chars: &mut [(Animator, GraphInstance)], k: usize| {
+        chars.par_chunks_mut(64).for_each(|chunk| {
+            for (i, (a, g)) in chunk.iter_mut().enumerate() {
+                // The game moves the stick a little each frame (x stays below 2: the fade
+                // into the space stays in flight).
+                let wobble = ((k + i) % 16) as f32 / 16.0;
+                let _ = g.set_float(x, wobble);
+                g.update(a, 1.0 / 60.0);
+            }
+        });
+    };
+    let mut rows = Vec::new();
+    for &threads in &args.threads {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| err(&e))?;
+        for &characters in &args.characters {
+            let mut chars = pool.install(|| {
+                (0..characters)
+                    .into_par_iter()
+                    .map(character)
+                    .collect::<Result<Vec<_>, String>>()
+            })?;
+            let ms = pool.install(|| {
+                for k in 0..3 {
+                    frame(&mut chars, k);
+                }
+                let frames = (2_000_000 / characters.max(1)).clamp(5, 200);
+                let mut times: Vec<f64> = (0..frames)
+                    .map(|k| {
+                        let start = Instant::now();
+                        frame(&mut chars, k);
+                        start.elapsed().as_secs_f64() * 1e3
+                    })
+                    .collect();
+                times.sort_by(f64::total_cmp);
+                times[times.len() / 2]
+            });
+            rows.push(CrowdRow {
+                characters,
+                threads,
+                ms_per_frame: ms,
+            });
+        }
+    }
+    Ok(rows)
 }
