@@ -4,7 +4,7 @@
 set -uo pipefail
 secs=${1:-60}
 cd "$(dirname "$0")"
-for t in gltf bvh aseprite mdd pc2 mcc; do
+for t in gltf bvh aseprite mdd pc2 mcc timeline graph; do
   mkdir -p corpus/$t artifacts/$t
   cargo +nightly fuzz run -O $t corpus/$t -- -rss_limit_mb=1024 -timeout=10 \
     -max_total_time=$secs -artifact_prefix=artifacts/$t/ -print_final_stats=1 \
