@@ -3,8 +3,7 @@
 use crate::load::load;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use marionette_core::compress::{
-    compress, CompressedAsset, CompressionSettings, ContainerInfo, UNITS_PER_CM_CENTIMETRES,
-    UNITS_PER_CM_METRES,
+    compress, guess_units, CompressedAsset, CompressionSettings, ContainerInfo, UNITS_PER_CM_METRES,
 };
 use rayon::prelude::*;
 use std::io::IsTerminal;
@@ -26,8 +25,9 @@ pub struct CompressArgs {
     /// Virtual-vertex shell distance, centimetres (ACL: 3).
     #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
     pub shell: f32,
-    /// Asset units per centimetre. Default: 0.01 for glTF (metres), 1 for BVH
-    /// (centimetres); CMU takes need 0.177165 (their unit is inch / 0.45).
+    /// Asset units per centimetre. Default: 0.01 for glTF (metres, by the specification);
+    /// for BVH guessed from the skeleton's size (a human-sized figure in metres, CMU units
+    /// of inch / 0.45 = 0.177165, inches, centimetres or millimetres), and printed.
     #[arg(long, allow_negative_numbers = true)]
     pub units_per_cm: Option<f32>,
     /// Write `.mcc` compressed clips (skeleton + clip, readable by info/sample/render): a
@@ -45,6 +45,9 @@ struct Row {
     file: String,
     clip: String,
     clip_index: usize,
+    /// The asset's length unit and how it was found.
+    units: String,
+    units_per_cm: f32,
     joints: usize,
     samples: u32,
     raw_bytes: usize,
@@ -107,21 +110,39 @@ fn expand(paths: &[PathBuf]) -> Result<Vec<(PathBuf, PathBuf)>, String> {
     Ok(files)
 }
 
-/// The unit an asset's file format implies: centimetres for BVH, metres otherwise (glTF).
-pub(crate) fn asset_units_per_cm(asset: &crate::load::Asset) -> f32 {
+/// The unit of an asset: glTF is in metres by its specification; a BVH file does not say,
+/// so its unit is guessed from the size of its skeleton ([`guess_units`]). Units per
+/// centimetre, and how they were found (for the report).
+pub(crate) fn asset_units(asset: &crate::load::Asset) -> (f32, String) {
     if asset.format == "BVH" {
-        UNITS_PER_CM_CENTIMETRES
+        let g = guess_units(&asset.model.skeleton);
+        (
+            g.units_per_cm,
+            format!(
+                "{}, guessed from the skeleton's {:.1}-unit extent (--units-per-cm overrides)",
+                g.unit, g.extent_units
+            ),
+        )
     } else {
-        UNITS_PER_CM_METRES
+        (UNITS_PER_CM_METRES, "metres (glTF)".to_string())
     }
+}
+
+/// Units per centimetre of an asset (see [`asset_units`]).
+pub(crate) fn asset_units_per_cm(asset: &crate::load::Asset) -> f32 {
+    asset_units(asset).0
 }
 
 fn compress_file(path: &Path, out_stem: &Path, args: &CompressArgs) -> Result<Vec<Row>, String> {
     let asset = load(path)?;
+    let (units_per_cm, units) = match args.units_per_cm {
+        Some(u) => (u, format!("{u} units per cm (--units-per-cm)")),
+        None => asset_units(&asset),
+    };
     let settings = CompressionSettings {
         shell_distance_cm: args.shell,
         error_threshold_cm: args.error,
-        units_per_cm: args.units_per_cm.unwrap_or(asset_units_per_cm(&asset)),
+        units_per_cm,
         ..CompressionSettings::default()
     };
     settings.validate().map_err(|e| e.to_string())?;
@@ -172,6 +193,8 @@ fn compress_file(path: &Path, out_stem: &Path, args: &CompressArgs) -> Result<Ve
                     .flatten()
                     .unwrap_or_else(|| format!("#{c}")),
                 clip_index: c,
+                units: units.clone(),
+                units_per_cm,
                 joints: model.skeleton.joint_count(),
                 samples: report.sample_count,
                 raw_bytes: report.raw_bytes,
@@ -243,7 +266,8 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
     if args.json {
         for r in &rows {
             let v = serde_json::json!({
-                "file": r.file, "clip": r.clip, "clip_index": r.clip_index, "joints": r.joints,
+                "file": r.file, "clip": r.clip, "clip_index": r.clip_index,
+                "units": r.units, "units_per_cm": r.units_per_cm, "joints": r.joints,
                 "samples": r.samples, "raw_bytes": r.raw_bytes, "compressed_bytes": r.compressed_bytes,
                 "ratio": r.ratio, "max_error_cm": r.max_error_cm, "p99_error_cm": r.p99_error_cm,
                 "share_under_threshold": r.share_under, "seconds": r.seconds,
@@ -285,6 +309,13 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
                 r.p99_error_cm,
                 r.seconds
             );
+        }
+        let mut files_seen: Vec<&str> = Vec::new();
+        for r in &rows {
+            if !files_seen.contains(&r.file.as_str()) {
+                files_seen.push(&r.file);
+                println!("units of {}: {}", r.file, r.units);
+            }
         }
         let raw: usize = rows.iter().map(|r| r.raw_bytes).sum();
         let packed: usize = rows.iter().map(|r| r.compressed_bytes).sum();

@@ -99,3 +99,36 @@ fn compress_gltf_clip_by_name_and_bad_input() {
     assert!(!ok);
     assert!(err.contains("error_threshold_cm"), "{err}");
 }
+
+/// BVH does not say its unit: the default is guessed from the skeleton and printed — the
+/// CMU takes in their inch / 0.45 unit, pirouette in centimetres, the metre-scale 131_01 in
+/// metres — so the error bound means centimetres without a flag.
+#[test]
+fn bvh_units_are_guessed_and_reported() {
+    let scaled = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/assets/bvh/scaled_131_01.bvh");
+    let mut cases = vec![
+        (assets().join("bvh/131_03.bvh"), "CMU units", 0.45 / 2.54),
+        (assets().join("bvh/pirouette.bvh"), "centimetres", 1.0),
+    ];
+    if scaled.exists() {
+        cases.push((scaled, "metres", 0.01));
+    }
+    for (file, unit, upc) in cases {
+        let (ok, out, err) = marionette(&["compress", file.to_str().unwrap(), "--json"]);
+        assert!(ok, "{err}");
+        let v: serde_json::Value = serde_json::from_str(out.lines().next().unwrap()).unwrap();
+        assert!(v["units"].as_str().unwrap().starts_with(unit), "{v}");
+        assert!(
+            (v["units_per_cm"].as_f64().unwrap() - upc).abs() < 1e-6,
+            "{v}"
+        );
+        assert!(v["max_error_cm"].as_f64().unwrap() <= 0.01, "{v}");
+        // The table says it too.
+        let (_, table, _) = marionette(&["compress", file.to_str().unwrap()]);
+        assert!(
+            table.contains(&format!("units of {}: {unit}", file.display())),
+            "{table}"
+        );
+    }
+}

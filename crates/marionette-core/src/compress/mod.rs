@@ -63,6 +63,7 @@
 mod buffer;
 mod container;
 mod encode;
+mod units;
 pub(crate) use encode::{shell, vertex_error};
 #[cfg(test)]
 mod tests;
@@ -75,6 +76,7 @@ pub use container::{
 pub use encode::{
     compress, measure_error, CompressionReport, ErrorEvaluator, ErrorStats, MAX_SAMPLES,
 };
+pub use units::{guess_units, UnitGuess, ASSUMED_FIGURE_CM, UNIT_CONVENTIONS};
 
 use crate::local_to_model::{check_len, JobError};
 use crate::transform::Transform;
