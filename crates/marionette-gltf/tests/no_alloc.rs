@@ -1,6 +1,9 @@
 //! Hot paths allocate nothing: a counting global allocator around sampling, blending,
 //! local-to-model, palettes (scalar and SoA paths), vertex skinning, morphing and a whole
 //! crowd update. (One test in this binary, so no other test's allocations are counted.)
+//! Single-threaded paths count the allocations of the calling thread only: idle worker
+//! threads of rayon's global pool (the importer uses it) may allocate at any moment. The
+//! crowd, which runs on a pool, counts every thread's.
 
 use marionette_core::blend::lerp_poses;
 use marionette_core::crowd::{Crowd, TwoClipState};
@@ -13,21 +16,37 @@ use marionette_core::soa::{
 };
 use marionette_core::{SamplingContext, SamplingJob};
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
+/// Allocations of every thread.
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    /// Allocations of this thread (const-initialized, no destructor: usable in the allocator).
+    static MINE: Cell<usize> = const { Cell::new(0) };
+}
+
+fn note_allocation() {
+    ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    let _ = MINE.try_with(|c| c.set(c.get() + 1));
+}
+
+/// Allocations made so far by the calling thread.
+fn mine() -> usize {
+    MINE.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        note_allocation();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        note_allocation();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -35,8 +54,21 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// Runs `f` once to warm up (first calls may size scratch buffers), then asserts that ten
+/// more runs allocate nothing on this thread.
 fn count(what: &str, mut f: impl FnMut()) {
-    f(); // warm-up: first calls may size scratch buffers
+    f();
+    let before = mine();
+    for _ in 0..10 {
+        f();
+    }
+    let n = mine() - before;
+    assert_eq!(n, 0, "{what} allocated {n} times in 10 runs");
+}
+
+/// Like [`count`], counting every thread's allocations (for work spread over a pool).
+fn count_all_threads(what: &str, mut f: impl FnMut()) {
+    f();
     let before = ALLOCATIONS.load(Ordering::Relaxed);
     for _ in 0..10 {
         f();
@@ -216,13 +248,13 @@ fn hot_paths_allocate_nothing() {
         a.transition(0, MotionId(2), &Play::repeat(1.0), &fade)
             .unwrap();
         a.update(1.0 / 60.0);
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = mine();
         let mut events = 0;
         for _ in 0..1000 {
             a.update(1.0 / 60.0);
             events += a.events().len();
         }
-        let n = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let n = mine() - before;
         assert_eq!(n, 0, "1,000 animator updates allocated {n} times");
         assert!(events > 0 && a.layer_state(0).unwrap().transition.is_some());
     }
@@ -246,5 +278,5 @@ fn hot_paths_allocate_nothing() {
         .num_threads(1)
         .build()
         .unwrap();
-    pool.install(|| count("crowd update", || crowd.update(1.0 / 60.0)));
+    pool.install(|| count_all_threads("crowd update", || crowd.update(1.0 / 60.0)));
 }
