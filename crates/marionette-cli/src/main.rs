@@ -4,6 +4,7 @@ mod bake_cache;
 mod bake_sprites;
 mod bench;
 mod compress;
+mod convert;
 mod events;
 mod info;
 mod load;
@@ -61,6 +62,8 @@ enum Command {
     BakeSprites(bake_sprites::BakeSpritesArgs),
     /// Time the runtime's stages (sampling, blending, local-to-model, skinning, crowds) on a file.
     Bench(bench::BenchArgs),
+    /// Write a file as glTF 2.0 binary (.glb): BVH → glTF, .mcc → glTF, glTF re-export.
+    Convert(convert::ConvertArgs),
 }
 
 /// Headless, Mesa's Vulkan loader probes Wayland, and libwayland prints
@@ -113,6 +116,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::run(&args),
         Command::Compress(args) => compress::run(&args),
         Command::Events(args) => events::run(&args),
+        Command::Convert(args) => convert::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

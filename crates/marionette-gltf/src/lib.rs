@@ -16,11 +16,13 @@
 mod accessor;
 mod container;
 mod error;
+pub mod export;
 mod import;
 pub mod material;
 
 pub use container::{MAX_EXTERNAL_IMAGE_BYTES, MAX_JSON_DEPTH};
 pub use error::GltfError;
+pub use export::{append_clips_glb, skeleton_glb, ExportError, Glb};
 pub use import::{ClipSource, GltfAsset};
 pub use import::{MAX_DECODED_BYTES, MAX_MATERIALIZED_BYTES};
 pub use material::{
