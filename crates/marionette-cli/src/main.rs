@@ -11,6 +11,7 @@ mod load;
 mod playback_args;
 mod pointcache_cmd;
 mod render;
+mod retarget;
 mod sample;
 mod sprite_cmd;
 mod sprite_render;
@@ -64,6 +65,9 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Write a file as glTF 2.0 binary (.glb): BVH → glTF, .mcc → glTF, glTF re-export.
     Convert(convert::ConvertArgs),
+    /// Put a clip from one skeleton onto a glTF character and write the character with the
+    /// new clip appended (.glb).
+    Retarget(retarget::RetargetArgs),
 }
 
 /// Headless, Mesa's Vulkan loader probes Wayland, and libwayland prints
@@ -117,6 +121,7 @@ fn main() -> ExitCode {
         Command::Compress(args) => compress::run(&args),
         Command::Events(args) => events::run(&args),
         Command::Convert(args) => convert::run(&args),
+        Command::Retarget(args) => retarget::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
