@@ -3,13 +3,13 @@
 
 use crate::convert::{append_clips, check_glb_out, read_gltf};
 use crate::load::{self, check_input, write_output};
-use marionette_retarget::{retarget, JointMap, RetargetSettings};
+use marionette_retarget::{retarget, JointMap, RetargetError, RetargetSettings};
 use std::path::PathBuf;
 
 /// What to do about foot contacts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum FeetMode {
-    /// Hold detected contacts on the target with two-bone IK.
+    /// Hold detected contacts on the target with two-bone IK (not available yet: an error).
     Auto,
     /// Transfer the motion as it is; contacts are only measured.
     Off,
@@ -62,12 +62,6 @@ pub fn run(args: &RetargetArgs) -> Result<(), String> {
         inputs.push(m.as_path());
     }
     check_glb_out(&args.out, &inputs)?;
-    if args.feet == FeetMode::Auto {
-        return Err(
-            "--feet auto: holding foot contacts needs the two-bone IK job, which is not available yet; use --feet off"
-                .into(),
-        );
-    }
     let source = load::load(&args.source)?;
     let clip_index = match &args.clip {
         Some(c) => crate::sample::resolve_clip(&source, c)
@@ -97,14 +91,17 @@ pub fn run(args: &RetargetArgs) -> Result<(), String> {
         .clone()
         .or_else(|| source.clip_names[clip_index].clone())
         .unwrap_or_else(|| format!("retargeted {clip_index}"));
-    let result = retarget(
-        src_skel,
-        &clip,
-        tgt_skel,
-        &map,
-        &RetargetSettings::default(),
-    )
-    .map_err(|e| e.to_string())?;
+    let settings = RetargetSettings {
+        feet: match args.feet {
+            FeetMode::Auto => marionette_retarget::FeetMode::Hold,
+            FeetMode::Off => marionette_retarget::FeetMode::Off,
+        },
+        ..RetargetSettings::default()
+    };
+    let result = retarget(src_skel, &clip, tgt_skel, &map, &settings).map_err(|e| match e {
+        RetargetError::FeetHoldUnavailable => "--feet auto: holding foot contacts needs the two-bone IK job, which is not available yet; use --feet off".to_string(),
+        e => e.to_string(),
+    })?;
     let glb = append_clips(&target, std::slice::from_ref(&result.clip))
         .map_err(|e| format!("{}: {e}", args.onto.display()))?;
     for w in &glb.warnings {

@@ -250,6 +250,8 @@ fn bad_inputs_are_one_line_errors_naming_the_joints() {
             s(&walk),
             "--onto",
             s(&robot),
+            "--map",
+            s(&a.join("retarget/robot_expressive.toml")),
             "--feet",
             "auto",
             "--out",

@@ -179,13 +179,16 @@ pub fn append_clips_glb(
         .ok_or_else(|| GltfError::Json("the top level is not an object".into()))?;
     let mut views = take_array(obj, "bufferViews");
     for (v, view) in views.iter_mut().enumerate() {
+        let Some(view) = view.as_object_mut() else {
+            return Err(GltfError::Validation(format!("buffer view {v} is not an object")).into());
+        };
         let b = view.get("buffer").and_then(|x| x.as_u64()).unwrap_or(0) as usize;
         let start = *starts.get(b).ok_or_else(|| {
             GltfError::Validation(format!("buffer view {v}: buffer {b} does not exist"))
         })?;
         let offset = view.get("byteOffset").and_then(|x| x.as_u64()).unwrap_or(0);
-        view["buffer"] = 0.into();
-        view["byteOffset"] = (start + offset).into();
+        view.insert("buffer".into(), 0.into());
+        view.insert("byteOffset".into(), (start + offset).into());
     }
     // External images move into the binary chunk.
     let mut images = take_array(obj, "images");

@@ -104,6 +104,25 @@ pub fn sliding_per_sample(positions: &[DVec3], contacts: &[bool]) -> (f64, f64) 
     }
 }
 
+/// Where a joint should stay during each contact: per sample, the joint's position at the
+/// first sample of its contact run (raised to the floor y = 0 if below it); `None` outside
+/// contacts.
+#[must_use]
+pub fn held_positions(positions: &[DVec3], contacts: &[bool]) -> Vec<Option<DVec3>> {
+    let mut anchor = None;
+    positions
+        .iter()
+        .zip(contacts)
+        .map(|(p, &c)| {
+            if !c {
+                anchor = None;
+                return None;
+            }
+            Some(*anchor.get_or_insert(DVec3::new(p.x, p.y.max(0.0), p.z)))
+        })
+        .collect()
+}
+
 /// Contacts and their quality for one foot joint.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FootReport {
@@ -123,6 +142,13 @@ pub struct FootReport {
     /// Lowest height of the target joint over the clip, model units (negative: below
     /// the floor y = 0).
     pub lowest_height: f64,
+    /// Per sample, where the target joint should stay to hold the contact
+    /// ([`held_positions`]); what foot-contact holding pulls the foot to.
+    pub held_positions: Vec<Option<DVec3>>,
+    /// The target leg `[upper, lower, foot]` (the foot's mapped parent chain), for a
+    /// two-bone IK hold; `None` where the foot has no mapped parents (it is placed by
+    /// position, as RobotExpressive's).
+    pub leg: Option<[marionette_core::JointIndex; 3]>,
 }
 
 impl FootReport {
@@ -160,5 +186,10 @@ mod tests {
             .collect();
         let (mean, max) = sliding_per_sample(&sliding, &[true; 10]);
         assert!((mean - 1.0).abs() < 1e-9 && (max - 1.0).abs() < 1e-9);
+        // Held where each contact starts.
+        let held = held_positions(&positions, &c);
+        assert_eq!(held[5], Some(DVec3::ZERO));
+        assert_eq!(held[15], None);
+        assert_eq!(held[25], Some(DVec3::new(0.1, 0.0, 0.0)));
     }
 }

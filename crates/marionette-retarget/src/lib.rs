@@ -34,4 +34,4 @@ mod transfer;
 pub use contacts::{ContactSettings, FootReport};
 pub use error::RetargetError;
 pub use map::{Convention, JointMap, MapSource, Role, CONVENTIONS};
-pub use transfer::{retarget, RetargetSettings, Retargeted};
+pub use transfer::{retarget, FeetMode, RetargetSettings, Retargeted};

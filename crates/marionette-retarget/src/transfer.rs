@@ -8,9 +8,24 @@ use marionette_core::clip::Track;
 use marionette_core::sampling::sample_clip;
 use marionette_core::{Clip, Interpolation, JointIndex, Skeleton, Transform, NO_PARENT};
 
+/// What to do about foot contacts detected on the source.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FeetMode {
+    /// Transfer the motion as it is; contacts are detected and measured
+    /// ([`Retargeted::feet`]).
+    #[default]
+    Off,
+    /// Hold each contact on the target at [`FootReport::held_positions`] (two-bone IK on
+    /// [`FootReport::leg`], or the joint's own translation where it is placed by position).
+    /// Not available yet: [`retarget`] returns [`RetargetError::FeetHoldUnavailable`].
+    Hold,
+}
+
 /// Options of [`retarget`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RetargetSettings {
+    /// Foot contacts: measured only, or held.
+    pub feet: FeetMode,
     /// Turn each target bone that leads to exactly one mapped child so that it points
     /// where the source bone points at rest, before transferring (default true). Without
     /// it, rotations are transferred relative to the rest poses as they are.
@@ -22,6 +37,7 @@ pub struct RetargetSettings {
 impl Default for RetargetSettings {
     fn default() -> Self {
         RetargetSettings {
+            feet: FeetMode::Off,
             align_rest_directions: true,
             contacts: ContactSettings::default(),
         }
@@ -80,6 +96,9 @@ pub fn retarget(
     map: &JointMap,
     settings: &RetargetSettings,
 ) -> Result<Retargeted, RetargetError> {
+    if settings.feet == FeetMode::Hold {
+        return Err(RetargetError::FeetHoldUnavailable);
+    }
     let (ns, nt) = (source.joint_count(), target.joint_count());
     let clip_error = |reason: String| RetargetError::Clip {
         clip: clip.name.clone(),
@@ -378,6 +397,17 @@ pub fn retarget(
             // Detection on the source path (scaled onto the target, so thresholds are in
             // target hip heights).
             let contacts = contacts::detect(&times_f64, &ps, h_t, &settings.contacts);
+            let held_positions = contacts::held_positions(&pt, &contacts);
+            // The leg: the foot's mapped parent chain, two joints up.
+            let mapped_above = |k: usize| {
+                let mut p = tp[k];
+                while p != NO_PARENT && src_of[p as usize].is_none() {
+                    p = tp[p as usize];
+                }
+                (p != NO_PARENT).then_some(p)
+            };
+            let leg = mapped_above(k)
+                .and_then(|lower| Some([mapped_above(lower as usize)?, lower, k as JointIndex]));
             let (mean, max) = contacts::sliding_per_sample(&pt, &contacts);
             let (source_mean, _) = contacts::sliding_per_sample(&ps, &contacts);
             FootReport {
@@ -388,6 +418,8 @@ pub fn retarget(
                 source_sliding_mean_mm: source_mean,
                 lowest_height: pt.iter().map(|p| p.y).fold(f64::INFINITY, f64::min),
                 contacts,
+                held_positions,
+                leg,
             }
         })
         .collect();
