@@ -260,6 +260,14 @@ pub enum MapSource {
     SameNames,
     /// A user map file.
     File,
+    /// A user map file whose source names are written for another convention than the
+    /// source's, read role by role.
+    FileTranslated {
+        /// The convention the map's source names follow.
+        written_for: &'static str,
+        /// The source's convention.
+        source: &'static str,
+    },
 }
 
 impl std::fmt::Display for MapSource {
@@ -270,6 +278,13 @@ impl std::fmt::Display for MapSource {
             }
             MapSource::SameNames => f.write_str("same joint names"),
             MapSource::File => f.write_str("map file"),
+            MapSource::FileTranslated {
+                written_for,
+                source,
+            } => write!(
+                f,
+                "map file (source names for {written_for}, read as {source})"
+            ),
         }
     }
 }
@@ -421,34 +436,70 @@ impl JointMap {
         if !absent_targets.is_empty() {
             return Err(missing("target", absent_targets));
         }
-        let mut absent_sources: Vec<&str> = file
+        // A map written for another convention than the source's is read role by role:
+        // names are translated as a whole, never one by one (`LeftShoulder` is the collar in
+        // one CMU release and the upper arm in the other).
+        let names: Vec<&str> = file
             .joints
             .values()
             .map(String::as_str)
             .chain(file.feet.iter().flatten().map(String::as_str))
-            .filter(|n| source.find_by_name(n).is_none())
+            .collect();
+        let literal = names.iter().all(|n| source.find_by_name(n).is_some());
+        let written_for = CONVENTIONS
+            .iter()
+            .map(|c| {
+                let known = names
+                    .iter()
+                    .filter(|n| c.joints.iter().any(|(_, m)| plain(m) == plain(n)))
+                    .count();
+                (known, c)
+            })
+            .filter(|&(known, _)| known * 2 > names.len())
+            .max_by_key(|&(known, c)| (known, usize::MAX - (c as *const _ as usize)))
+            .map(|(_, c)| c);
+        let translation = match (literal, written_for, Convention::detect(source)) {
+            (false, Some(m), Some((sc, roles))) if m.name != sc.name => Some((m, sc, roles)),
+            _ => None,
+        };
+        let find_source = |n: &str| -> Option<JointIndex> {
+            if let Some((m, _, roles)) = &translation {
+                if let Some(&(role, _)) = m.joints.iter().find(|(_, x)| plain(x) == plain(n)) {
+                    return roles.get(&role).copied();
+                }
+            }
+            source.find_by_name(n)
+        };
+        let mut absent_sources: Vec<&str> = names
+            .iter()
+            .copied()
+            .filter(|n| find_source(n).is_none())
             .collect();
         absent_sources.sort_unstable();
         absent_sources.dedup();
         if !absent_sources.is_empty() {
             return Err(missing("source", absent_sources));
         }
-        let find = |s: &Skeleton, n: &str| s.find_by_name(n).expect("checked above");
+        let find_target = |n: &str| target.find_by_name(n).expect("checked above");
+        let find = |n: &str| find_source(n).expect("checked above");
         let mut pairs: Vec<(JointIndex, JointIndex)> = file
             .joints
             .iter()
-            .map(|(t, s)| (find(target, t), find(source, s)))
+            .map(|(t, s)| (find_target(t), find(s)))
             .collect();
         pairs.sort_unstable();
         let feet = match &file.feet {
-            Some(names) => names.iter().map(|n| find(source, n)).collect(),
+            Some(names) => names.iter().map(|n| find(n)).collect(),
             None => convention_feet(source),
         };
-        Ok(JointMap {
-            pairs,
-            feet,
-            how: MapSource::File,
-        })
+        let how = match &translation {
+            Some((m, sc, _)) => MapSource::FileTranslated {
+                written_for: m.name,
+                source: sc.name,
+            },
+            None => MapSource::File,
+        };
+        Ok(JointMap { pairs, feet, how })
     }
 
     /// Target joints the map drives, by name.

@@ -275,3 +275,104 @@ fn without_alignment_rotations_follow_the_rest_poses_as_they_are() {
         assert!(quat_diff(*a, *b) <= 1e-6);
     }
 }
+
+/// Largest angle between a target bone (with a mapped parent) and its source bone in model
+/// space over the clip, and how many bones were compared.
+fn direction_error(
+    source: &Model,
+    target: &Skeleton,
+    map: &JointMap,
+    clip: &Clip,
+    times: &[f32],
+) -> (usize, f32) {
+    let mr = with_clip(target, clip.clone());
+    let (mut cs, mut cr) = (
+        SamplingContext::new(&source.clips[0]),
+        SamplingContext::new(clip),
+    );
+    let src_of = |k: u32| map.pairs.iter().find(|p| p.0 == k).map(|p| p.1);
+    let bones: Vec<(usize, usize, usize, usize)> = (0..target.joint_count())
+        .filter_map(|m| {
+            let k = target.parents()[m];
+            let (jm, jk) = (src_of(m as u32)?, src_of(k)?);
+            (target.rest_pose()[m].translation.length() > 1e-3).then_some((
+                k as usize,
+                m,
+                jk as usize,
+                jm as usize,
+            ))
+        })
+        .collect();
+    let mut worst = 0.0f32;
+    for &t in times {
+        let (_, ps) = pose(source, &mut cs, t);
+        let (_, pr) = pose(&mr, &mut cr, t);
+        for &(k, m, jk, jm) in &bones {
+            let dt = (pr[m].w_axis - pr[k].w_axis).truncate().as_dvec3();
+            let ds = (ps[jm].w_axis - ps[jk].w_axis).truncate().as_dvec3();
+            worst = worst.max(dt.cross(ds).length().atan2(dt.dot(ds)) as f32);
+        }
+    }
+    (bones.len(), worst)
+}
+
+#[test]
+fn daz_names_onto_3dsmax_names_through_the_built_in_maps() {
+    let source = bvh("pirouette.bvh");
+    let target = bvh("131_01.bvh");
+    let map = JointMap::automatic(&source.skeleton, &target.skeleton).unwrap();
+    assert_eq!(
+        map.how,
+        MapSource::Conventions {
+            source: "DAZ-style",
+            target: "CMU 3dsMax-friendly"
+        }
+    );
+    assert_eq!(
+        map.pairs.len(),
+        21,
+        "{:?}",
+        map.unmapped_targets(&target.skeleton)
+    );
+    let r = retarget(
+        &source.skeleton,
+        &source.clips[0],
+        &target.skeleton,
+        &map,
+        &RetargetSettings::default(),
+    )
+    .unwrap();
+    // Every bone between two mapped joints points where its source bone points.
+    let (bones, worst) = direction_error(&source, &target.skeleton, &map, &r.clip, &r.times_secs);
+    println!("pirouette onto 131: {bones} bones, largest direction difference {worst:e} rad");
+    assert!(bones >= 12);
+    assert!(worst <= 1e-4, "{worst:e}");
+}
+
+#[test]
+fn a_map_written_for_one_cmu_release_reads_the_other_role_by_role() {
+    // robot_expressive.toml names 3dsMax-friendly joints; 01_01 is MotionBuilder-friendly,
+    // where `LeftShoulder` is the collar, not the upper arm.
+    let source = bvh("01_01.bvh");
+    let robot = marionette_gltf::load(assets().join("gltf/RobotExpressive.glb"))
+        .unwrap()
+        .model;
+    let text = std::fs::read_to_string(assets().join("retarget/robot_expressive.toml")).unwrap();
+    let map = JointMap::from_toml(&text, &source.skeleton, &robot.skeleton).unwrap();
+    assert_eq!(
+        map.how,
+        MapSource::FileTranslated {
+            written_for: "CMU 3dsMax-friendly",
+            source: "CMU MotionBuilder-friendly"
+        }
+    );
+    let driver = |target: &str| {
+        let k = robot.skeleton.find_by_name(target).unwrap();
+        let j = map.pairs.iter().find(|p| p.0 == k).unwrap().1;
+        source.skeleton.names()[j as usize].clone()
+    };
+    assert_eq!(driver("Shoulder.L"), "LeftShoulder");
+    assert_eq!(driver("UpperArm.L"), "LeftArm");
+    assert_eq!(driver("LowerLeg.R"), "RightLeg");
+    assert_eq!(driver("Torso"), "Spine1");
+}
