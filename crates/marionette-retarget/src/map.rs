@@ -446,18 +446,20 @@ impl JointMap {
             .chain(file.feet.iter().flatten().map(String::as_str))
             .collect();
         let literal = names.iter().all(|n| source.find_by_name(n).is_some());
+        // The convention naming most of them (more than half; ties to the earlier one).
         let written_for = CONVENTIONS
             .iter()
-            .map(|c| {
+            .enumerate()
+            .map(|(i, c)| {
                 let known = names
                     .iter()
                     .filter(|n| c.joints.iter().any(|(_, m)| plain(m) == plain(n)))
                     .count();
-                (known, c)
+                (known, usize::MAX - i, c)
             })
-            .filter(|&(known, _)| known * 2 > names.len())
-            .max_by_key(|&(known, c)| (known, usize::MAX - (c as *const _ as usize)))
-            .map(|(_, c)| c);
+            .filter(|&(known, _, _)| known * 2 > names.len())
+            .max_by_key(|&(known, order, _)| (known, order))
+            .map(|(_, _, c)| c);
         let translation = match (literal, written_for, Convention::detect(source)) {
             (false, Some(m), Some((sc, roles))) if m.name != sc.name => Some((m, sc, roles)),
             _ => None,
