@@ -180,3 +180,33 @@ fn convert_refuses_bad_outputs_in_one_line() {
         "{stderr}"
     );
 }
+
+#[test]
+fn export_errors_are_one_line_and_name_the_clip() {
+    let path = assets().join("gltf/CesiumMan.glb");
+    let bytes = std::fs::read(&path).unwrap();
+    let asset = marionette_gltf::load_slice(&bytes, None).unwrap();
+    // A clip whose track targets a joint the character does not have.
+    let mut clip = asset.model.clips[0].clone();
+    clip.name = "stray".into();
+    clip.rotations[0].target = 9999;
+    let e = marionette_gltf::append_clips_glb(&bytes, None, None, &asset, &[clip]).unwrap_err();
+    let message = e.to_string();
+    assert!(
+        message.starts_with("clip 'stray': ") && message.contains("9999"),
+        "{message}"
+    );
+    assert_eq!(message.lines().count(), 1);
+    // A .gltf whose external buffer is missing.
+    let dir =
+        std::env::temp_dir().join(format!("marionette-export-missing-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let gltf = std::fs::read(assets().join("gltf/AnimatedCube/AnimatedCube.gltf")).unwrap();
+    let asset =
+        marionette_gltf::load(assets().join("gltf/AnimatedCube/AnimatedCube.gltf")).unwrap();
+    let e = marionette_gltf::append_clips_glb(&gltf, Some(&dir), None, &asset, &[]).unwrap_err();
+    let message = e.to_string();
+    assert!(message.contains("AnimatedCube.bin"), "{message}");
+    assert_eq!(message.lines().count(), 1);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -144,6 +144,69 @@ fn cmu_walk_onto_robot_expressive_and_cesium_man() {
 }
 
 #[test]
+fn sources_may_be_mcc_and_gltf_clips() {
+    let a = assets();
+    let dir = out_dir("sources");
+    // A compressed clip of the CMU walk, decoded and retargeted.
+    let mcc = dir.join("walk.mcc");
+    let (code, _, stderr) = run(&[
+        "compress",
+        s(&a.join("bvh/131_01.bvh")),
+        "--units-per-cm",
+        "0.177165",
+        "--out",
+        s(&mcc),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let out = dir.join("mcc_on_cesium.glb");
+    let (code, stdout, stderr) = run(&[
+        "retarget",
+        s(&mcc),
+        "--onto",
+        s(&a.join("gltf/CesiumMan.glb")),
+        "--map",
+        s(&a.join("retarget/cesium_man.toml")),
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("mapped 19 of 22 target joints"), "{stdout}");
+    // A glTF clip onto its own character: same names, every joint.
+    let robot = a.join("gltf/RobotExpressive.glb");
+    let out2 = dir.join("robot_walking_again.glb");
+    let (code, stdout, stderr) = run(&[
+        "retarget",
+        s(&robot),
+        "--clip",
+        "Walking",
+        "--onto",
+        s(&robot),
+        "--name",
+        "Walking again",
+        "--out",
+        s(&out2),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("joint map: same joint names") && stdout.contains("mapped 74 of 74"),
+        "{stdout}"
+    );
+    let back = marionette_gltf::load(&out2).unwrap().model;
+    let original = marionette_gltf::load(&robot).unwrap().model;
+    let walking = original.find_clip("Walking").unwrap();
+    let again = back.find_clip("Walking again").unwrap();
+    assert_eq!(again, original.clips.len());
+    let times: Vec<f32> = (0..=46)
+        .map(|i| original.clips[walking].duration * i as f32 / 46.0)
+        .collect();
+    let e = motion_diff(&back, again, &original, walking, &times);
+    println!("RobotExpressive Walking retargeted onto itself and read back: {e:e}");
+    assert!(e <= 1e-6, "{e:e}");
+    validator::assert_valid(&[&out, &out2]);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn without_a_map_the_command_says_which_conventions_matched() {
     let a = assets();
     let dir = out_dir("conventions");
