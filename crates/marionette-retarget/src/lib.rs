@@ -14,7 +14,8 @@
 //!    source bone points (the shortest arc), so rest poses that differ (a T-pose source on
 //!    an A-pose target) need no hand-set offsets. Source joints with no target are absorbed
 //!    by the mapped joints below them (model-space transfer); target joints with no source
-//!    keep their rest rotation.
+//!    are distributed along their chain where they lie between two mapped joints, and keep
+//!    their rest rotation elsewhere.
 //! 3. **Root translation scaled by the ratio of hip heights** (hips above the lowest joint
 //!    at rest), in model space; the floor is y = 0 on both sides.
 //! 4. **Foot contacts** ([`contacts`]): detected on the source by height and speed, and

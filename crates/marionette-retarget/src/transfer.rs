@@ -30,6 +30,12 @@ pub struct RetargetSettings {
     /// where the source bone points at rest, before transferring (default true). Without
     /// it, rotations are transferred relative to the rest poses as they are.
     pub align_rest_directions: bool,
+    /// Target joints without a source that lie on a chain between two mapped joints
+    /// (a spine joint more than the source has) turn, in model space, by a share of the
+    /// turn between the mapped joints at the chain's ends, in proportion to their depth
+    /// along it (default true). Without it they keep their rest rotation and the mapped
+    /// joint below takes the whole bend.
+    pub distribute_unmapped: bool,
     /// Contact detection thresholds.
     pub contacts: ContactSettings,
 }
@@ -39,6 +45,7 @@ impl Default for RetargetSettings {
         RetargetSettings {
             feet: FeetMode::Off,
             align_rest_directions: true,
+            distribute_unmapped: true,
             contacts: ContactSettings::default(),
         }
     }
@@ -223,6 +230,35 @@ pub fn retarget(
         c[k] = (gs0[j].inverse() * align * gt0[k]).normalize();
     }
 
+    // Unmapped target joints on a chain between two mapped joints: (top, bottom, share).
+    let mut between: Vec<Option<(usize, usize, f64)>> = vec![None; nt];
+    if settings.distribute_unmapped {
+        let mut mapped_below: Vec<Vec<usize>> = vec![Vec::new(); nt];
+        for m in 0..nt {
+            if src_of[m].is_none() {
+                continue;
+            }
+            let mut p = tp[m];
+            while p != NO_PARENT && src_of[p as usize].is_none() {
+                mapped_below[p as usize].push(m);
+                p = tp[p as usize];
+            }
+        }
+        let depth = target.depths();
+        for k in 0..nt {
+            let [b] = mapped_below[k][..] else { continue };
+            let mut a = tp[k];
+            while a != NO_PARENT && src_of[a as usize].is_none() {
+                a = tp[a as usize];
+            }
+            if a != NO_PARENT {
+                let (a, da) = (a as usize, f64::from(depth[a as usize]));
+                let share = (f64::from(depth[k]) - da) / (f64::from(depth[b]) - da);
+                between[k] = Some((a, b, share));
+            }
+        }
+    }
+
     // The source's key times.
     let mut times: Vec<f32> = clip
         .translations
@@ -311,9 +347,17 @@ pub fn retarget(
                     scale *= local_s[j].scale.as_dvec3() / rest_s[j].scale.as_dvec3();
                 }
             }
+            if let Some((a, b, share)) = between[k] {
+                // Model-space turns away from rest of the chain's ends, interpolated.
+                let turn_a = gt[a] * gt0[a].inverse();
+                let g_b = gs[src_of[b].unwrap_or(0) as usize] * c[b];
+                let turn_b = g_b * gt0[b].inverse();
+                let g = (turn_a.slerp(turn_b, share) * gt0[k]).normalize();
+                rotation = (pg.inverse() * g).normalize();
+            }
             gt[k] = (pg * rotation).normalize();
             mt[k] = pm * DMat4::from_scale_rotation_translation(scale, rotation, translation);
-            if src_of[k].is_some() {
+            if src_of[k].is_some() || between[k].is_some() {
                 let q = rotation.as_quat().normalize();
                 let q = match rot_keys[k].last() {
                     Some(prev) if prev.dot(q) < 0.0 => -q,

@@ -376,3 +376,83 @@ fn a_map_written_for_one_cmu_release_reads_the_other_role_by_role() {
     assert_eq!(driver("LowerLeg.R"), "RightLeg");
     assert_eq!(driver("Torso"), "Spine1");
 }
+
+#[test]
+fn a_target_joint_without_a_source_between_mapped_joints_takes_its_share_of_the_bend() {
+    // 01_01 onto the 131 skeleton with its `Chest` left out of the map: `Chest` lies between
+    // `lowerback` and `Chest2`, halfway down the chain.
+    let source = bvh("01_01.bvh");
+    let target = bvh("131_01.bvh");
+    let mut map = JointMap::automatic(&source.skeleton, &target.skeleton).unwrap();
+    let [lower, chest, chest2] =
+        ["lowerback", "Chest", "Chest2"].map(|n| target.skeleton.find_by_name(n).unwrap());
+    map.pairs.retain(|p| p.0 != chest);
+    let model_rotations = |clip: &Clip, t: f32| -> Vec<Quat> {
+        let m = with_clip(&target.skeleton, clip.clone());
+        let mut ctx = SamplingContext::new(clip);
+        pose(&m, &mut ctx, t)
+            .1
+            .iter()
+            .map(|x| x.to_scale_rotation_translation().1)
+            .collect()
+    };
+    let rest: Vec<Quat> = {
+        let mut b = target.pose_buffers();
+        target.reset_to_rest(&mut b).unwrap();
+        target.finish_pose(&mut b).unwrap();
+        b.model
+            .iter()
+            .map(|x| x.to_scale_rotation_translation().1)
+            .collect()
+    };
+    let turn = |g: &[Quat], k: u32| (g[k as usize] * rest[k as usize].inverse()).normalize();
+    // 2 atan2(|v|, |w|) of a⁻¹b in f64: f32 `acos` near 1 is only good to ~5e-4 rad.
+    let angle = |a: Quat, b: Quat| {
+        let d = a.as_dquat().inverse() * b.as_dquat();
+        (2.0 * d.xyz().length().atan2(d.w.abs())) as f32
+    };
+    let on = retarget(
+        &source.skeleton,
+        &source.clips[0],
+        &target.skeleton,
+        &map,
+        &RetargetSettings::default(),
+    )
+    .unwrap();
+    let off_settings = RetargetSettings {
+        distribute_unmapped: false,
+        ..RetargetSettings::default()
+    };
+    let off = retarget(
+        &source.skeleton,
+        &source.clips[0],
+        &target.skeleton,
+        &map,
+        &off_settings,
+    )
+    .unwrap();
+    let (mut worst_half, mut worst_same, mut worst_c2, mut largest_bend) =
+        (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+    for &t in on.times_secs.iter().step_by(50) {
+        let (g_on, g_off) = (model_rotations(&on.clip, t), model_rotations(&off.clip, t));
+        let (tl, tc, t2) = (turn(&g_on, lower), turn(&g_on, chest), turn(&g_on, chest2));
+        let bend = angle(tl, t2);
+        largest_bend = largest_bend.max(bend);
+        // Halfway along the arc from the lower end's turn to the upper end's.
+        worst_half = worst_half
+            .max((angle(tl, tc) - 0.5 * bend).abs())
+            .max((angle(tc, t2) - 0.5 * bend).abs());
+        // Without distribution, `Chest` turns with `lowerback`.
+        worst_same = worst_same.max(angle(turn(&g_off, chest), turn(&g_off, lower)));
+        // Either way the mapped joint above ends where the source says.
+        worst_c2 = worst_c2.max(angle(g_on[chest2 as usize], g_off[chest2 as usize]));
+    }
+    println!(
+        "bend up to {largest_bend:.3} rad: Chest halfway within {worst_half:e} rad; undistributed {worst_same:e}; Chest2 {worst_c2:e}"
+    );
+    assert!(
+        largest_bend > 0.05,
+        "the clip should bend the spine: {largest_bend}"
+    );
+    assert!(worst_half <= 1e-5 && worst_same <= 1e-5 && worst_c2 <= 1e-5);
+}
