@@ -68,8 +68,8 @@ fn compress_a_folder_in_parallel_with_one_table_and_out_files() {
     ]);
     assert!(ok, "{err}");
     assert!(out.starts_with("file"), "{out}");
-    assert!(out.contains("total: 4 clips"), "{out}");
-    for stem in ["01_01", "131_01", "131_03", "pirouette"] {
+    assert!(out.contains("total: 5 clips"), "{out}");
+    for stem in ["01_01", "131_01", "131_03", "pirouette", "scaled_131_01"] {
         let bytes = std::fs::read(dir.join(format!("{stem}.0.mcc"))).unwrap();
         let mcc = marionette_core::compress::CompressedAsset::from_bytes(&bytes).unwrap();
         assert_eq!(mcc.clip.name(), stem);
