@@ -4,6 +4,7 @@ mod bake_cache;
 mod bake_sprites;
 mod bench;
 mod compress;
+mod convert;
 mod events;
 mod graph_args;
 mod info;
@@ -11,6 +12,7 @@ mod load;
 mod playback_args;
 mod pointcache_cmd;
 mod render;
+mod retarget;
 mod sample;
 mod sprite_cmd;
 mod sprite_render;
@@ -62,6 +64,11 @@ enum Command {
     BakeSprites(bake_sprites::BakeSpritesArgs),
     /// Time the runtime's stages (sampling, blending, local-to-model, skinning, crowds) on a file.
     Bench(bench::BenchArgs),
+    /// Write a file as glTF 2.0 binary (.glb): BVH → glTF, .mcc → glTF, glTF re-export.
+    Convert(convert::ConvertArgs),
+    /// Put a clip from one skeleton onto a glTF character and write the character with the
+    /// new clip appended (.glb).
+    Retarget(retarget::RetargetArgs),
 }
 
 /// Headless, Mesa's Vulkan loader probes Wayland, and libwayland prints
@@ -126,6 +133,8 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::run(&args),
         Command::Compress(args) => compress::run(&args),
         Command::Events(args) => events::run(&args),
+        Command::Convert(args) => convert::run(&args),
+        Command::Retarget(args) => retarget::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
