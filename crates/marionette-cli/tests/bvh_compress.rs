@@ -105,15 +105,11 @@ fn compress_gltf_clip_by_name_and_bad_input() {
 /// metres — so the error bound means centimetres without a flag.
 #[test]
 fn bvh_units_are_guessed_and_reported() {
-    let scaled = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/assets/bvh/scaled_131_01.bvh");
-    let mut cases = vec![
+    let cases = [
         (assets().join("bvh/131_03.bvh"), "CMU units", 0.45 / 2.54),
         (assets().join("bvh/pirouette.bvh"), "centimetres", 1.0),
+        (assets().join("bvh/scaled_131_01.bvh"), "metres", 0.01),
     ];
-    if scaled.exists() {
-        cases.push((scaled, "metres", 0.01));
-    }
     for (file, unit, upc) in cases {
         let (ok, out, err) = marionette(&["compress", file.to_str().unwrap(), "--json"]);
         assert!(ok, "{err}");
