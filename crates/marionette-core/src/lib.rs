@@ -35,6 +35,7 @@ pub mod compress;
 #[cfg(feature = "rayon")]
 pub mod crowd;
 pub mod deformation;
+pub mod ik;
 pub mod model;
 pub mod soa;
 pub mod sprite;

@@ -1,0 +1,297 @@
+//! Two-bone IK (hip–knee–ankle, shoulder–elbow–wrist): rotation corrections of the start
+//! and middle joints that bring the end joint onto a target.
+//!
+//! The parameters are those of ozz-animation's `IKTwoBoneJob` (target, pole, twist,
+//! soften, weight, mid axis); the solution is analytic. Everything is solved in the start
+//! joint's space, so the start correction comes out directly in the form the pose needs
+//! (`local.rotation * correction`), and no trigonometric function is evaluated unless a
+//! twist is asked for: the middle joint's angle change is built from the cosines and sines
+//! of the law of cosines in factored form, quaternions from half-angle forms.
+
+use glam::{Affine3A, Mat4, Quat, Vec3, Vec3A};
+
+use super::error::{check_finite, check_joint, check_unit, IkError};
+use super::math::{affine, arc, axis_cos_sin, inverse, inverse3, rotate_cos_sin, weighted};
+use crate::skeleton::{JointIndex, Skeleton};
+
+/// What the game asks of a two-bone chain this frame (model space).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwoBoneGoal {
+    /// Where the end joint should be, model space.
+    pub target: Vec3,
+    /// Model-space direction the middle joint should point to: it ends in the half-plane
+    /// spanned by `target − start` and `pole` (undefined where the two are parallel).
+    pub pole: Vec3,
+    /// Rotation of the whole chain about the start → target axis, radians (0 = none).
+    pub twist_rad: f32,
+    /// Blend from no correction (0) to full IK (1); clamped to [0, 1].
+    pub weight: f32,
+}
+
+impl TwoBoneGoal {
+    /// Full-weight goal with no twist.
+    #[must_use]
+    pub fn new(target: Vec3, pole: Vec3) -> Self {
+        TwoBoneGoal {
+            target,
+            pole,
+            twist_rad: 0.0,
+            weight: 1.0,
+        }
+    }
+}
+
+/// The result of a two-bone solve: local rotation corrections, to be multiplied on the
+/// right of each joint's local rotation (`local.rotation * start`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwoBoneCorrection {
+    /// Correction of the start joint (hip, shoulder).
+    pub start: Quat,
+    /// Correction of the middle joint (knee, elbow).
+    pub mid: Quat,
+    /// Whether the end joint reaches the target: the target lies between `|a − b|` and the
+    /// softened chain length `soften · (a + b)` from the start, and the weight is 1.
+    pub reached: bool,
+}
+
+impl TwoBoneCorrection {
+    /// No correction.
+    pub const NONE: TwoBoneCorrection = TwoBoneCorrection {
+        start: Quat::IDENTITY,
+        mid: Quat::IDENTITY,
+        reached: false,
+    };
+}
+
+/// Settings of a chain that do not change from frame to frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwoBoneSettings {
+    /// The middle joint's hinge axis in its own local space, unit length: a positive
+    /// rotation about it opens the angle between the two bones, which sets the side the
+    /// chain bends to when it starts straight.
+    pub mid_axis: Vec3,
+    /// Distance ratio of the chain length from which the chain falls gradually behind the
+    /// target instead of snapping straight, in [0, 1] (1 = no softening).
+    pub soften: f32,
+}
+
+impl Default for TwoBoneSettings {
+    /// Mid axis +Z, no softening (ozz's defaults).
+    fn default() -> Self {
+        TwoBoneSettings {
+            mid_axis: Vec3::Z,
+            soften: 1.0,
+        }
+    }
+}
+
+impl TwoBoneSettings {
+    /// Checks the settings once: `mid_axis` unit length, `soften` a finite number.
+    pub fn validate(&self) -> Result<(), IkError> {
+        check_unit("two-bone mid_axis", self.mid_axis)?;
+        check_finite("two-bone soften", self.soften)
+    }
+}
+
+/// A two-bone chain of a skeleton, checked once: the start is an ancestor of the middle
+/// joint, the middle joint an ancestor of the end (joints between them stay as they are).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TwoBoneIk {
+    /// Start joint (hip, shoulder).
+    pub start: JointIndex,
+    /// Middle joint (knee, elbow).
+    pub mid: JointIndex,
+    /// End joint (ankle, wrist): the one brought to the target.
+    pub end: JointIndex,
+    settings: TwoBoneSettings,
+}
+
+impl TwoBoneIk {
+    /// Sets up the chain `start → mid → end` of `skeleton` with `settings`.
+    pub fn new(
+        skeleton: &Skeleton,
+        start: JointIndex,
+        mid: JointIndex,
+        end: JointIndex,
+        settings: TwoBoneSettings,
+    ) -> Result<Self, IkError> {
+        let n = skeleton.joint_count();
+        check_joint("two-bone start", start, n)?;
+        check_joint("two-bone mid", mid, n)?;
+        check_joint("two-bone end", end, n)?;
+        super::check_descendant("two-bone start → mid", skeleton, start, mid)?;
+        super::check_descendant("two-bone mid → end", skeleton, mid, end)?;
+        settings.validate()?;
+        Ok(TwoBoneIk {
+            start,
+            mid,
+            end,
+            settings,
+        })
+    }
+
+    /// The settings given at construction.
+    #[must_use]
+    pub fn settings(&self) -> &TwoBoneSettings {
+        &self.settings
+    }
+
+    /// Solves against `model` (model-space matrices of every joint, from the pose the
+    /// corrections will be applied to). Cannot fail; a non-finite goal gives no correction.
+    #[must_use]
+    pub fn solve(&self, model: &[Mat4], goal: &TwoBoneGoal) -> TwoBoneCorrection {
+        two_bone(
+            &model[self.start as usize],
+            &model[self.mid as usize],
+            &model[self.end as usize],
+            &self.settings,
+            goal,
+        )
+    }
+}
+
+/// The two-bone kernel on the model matrices of the three joints (ozz's `IKTwoBoneJob`
+/// inputs); `settings` must have passed [`TwoBoneSettings::validate`].
+///
+/// The middle joint's correction turns about the bones' plane normal (oriented like
+/// `mid_axis`, which is used itself where the bones are aligned), so the chain's plane
+/// stays exact even where `mid_axis` is not quite perpendicular to the bones. Between
+/// the start and the middle joint the hierarchy must be a similarity (rotation and
+/// uniform scale), as skeletons are; the start joint itself may be scaled or mirrored.
+#[must_use]
+pub fn two_bone(
+    start: &Mat4,
+    mid: &Mat4,
+    end: &Mat4,
+    settings: &TwoBoneSettings,
+    goal: &TwoBoneGoal,
+) -> TwoBoneCorrection {
+    if goal.weight.is_nan()
+        || goal.weight <= 0.0
+        || !goal.target.is_finite()
+        || !goal.pole.is_finite()
+    {
+        return TwoBoneCorrection::NONE;
+    }
+    let start = affine(start);
+    let mid = affine(mid);
+    let Some(inv_start) = inverse(&start) else {
+        return TwoBoneCorrection::NONE;
+    };
+    let Some(inv_mid3) = inverse3(&mid.matrix3) else {
+        return TwoBoneCorrection::NONE;
+    };
+    let end_pos = Vec3A::from_vec4(end.w_axis);
+    let mid_from_start = inv_mid3.mul_mat3(&start.matrix3);
+    solve_ss(&mid, &inv_start, &mid_from_start, end_pos, settings, goal)
+}
+
+/// The solve in start space (`_ss`); `mid_from_start` maps start-space directions into
+/// the middle joint's space.
+#[inline(always)]
+fn solve_ss(
+    mid: &Affine3A,
+    inv_start: &Affine3A,
+    mid_from_start: &glam::Mat3A,
+    end_pos: Vec3A,
+    settings: &TwoBoneSettings,
+    goal: &TwoBoneGoal,
+) -> TwoBoneCorrection {
+    let mid_ss = inv_start.transform_point3a(mid.translation);
+    let end_ss = inv_start.transform_point3a(end_pos);
+    let target_ss = inv_start.transform_point3a(Vec3A::from(goal.target));
+    let pole_ss = inv_start.transform_vector3a(Vec3A::from(goal.pole));
+    // The mid axis in start space: the mid joint's frame into model, then into start.
+    let axis_ss = inv_start
+        .matrix3
+        .mul_vec3a(mid.matrix3.mul_vec3a(Vec3A::from(settings.mid_axis)));
+
+    // Bones: u = mid → start, v = mid → end.
+    let u = -mid_ss;
+    let v = end_ss - mid_ss;
+    let (a2, b2) = (u.length_squared(), v.length_squared());
+    let ab2 = a2 * b2;
+    let ab = ab2.sqrt();
+    let (a, b) = (a2.sqrt(), b2.sqrt());
+    let chain = a + b;
+
+    // Softened target distance (ozz's 1 − 3⁴/(α + 3)⁴ approach to the full length).
+    let d0_2 = target_ss.length_squared();
+    let d0 = d0_2.sqrt();
+    let soften_len = chain * settings.soften.clamp(0.0, 1.0);
+    let ds = chain - soften_len;
+    let (target_ss, d) = if d0 > soften_len && d0 > 0.0 && ds > 0.0 {
+        let alpha = (d0 - soften_len) / ds;
+        let op = alpha + 3.0;
+        let op2 = op * op;
+        let ratio = 81.0 / (op2 * op2);
+        let d = soften_len + ds - ds * ratio;
+        (target_ss * (d / d0), d)
+    } else {
+        (target_ss, d0)
+    };
+    let reached = d0 <= soften_len && d0 > (a - b).abs() && goal.weight >= 1.0;
+
+    // Middle joint: from its current signed angle θ0 (about the hinge h) to the angle θ1
+    // the law of cosines gives for distance d.
+    let n = u.cross(v);
+    let n2 = n.length_squared();
+    let (hinge, c0, s0, c1, s1) = if ab2 > 0.0 {
+        let hinge = if n2 > 1e-10 * ab2 {
+            let sign = if n.dot(axis_ss) < 0.0 { -1.0 } else { 1.0 };
+            n * (sign / n2.sqrt())
+        } else {
+            axis_ss.normalize_or_zero()
+        };
+        let inv_2ab = 0.5 / ab;
+        let c0 = u.dot(v) / ab;
+        let s0 = hinge.dot(n) / ab;
+        // 1 + cos θ1 = ((a + b)² − d²) / 2ab and 1 − cos θ1 = (d² − (a − b)²) / 2ab: the
+        // factored forms keep sin θ1 exact near a straight or folded chain.
+        let one_plus = ((chain - d) * (chain + d) * inv_2ab).clamp(0.0, 2.0);
+        let diff = (a - b).abs();
+        let one_minus = ((d - diff) * (d + diff) * inv_2ab).clamp(0.0, 2.0);
+        // cos θ1 from whichever of the two is smaller (the exact one).
+        let c1 = if one_plus <= one_minus {
+            one_plus - 1.0
+        } else {
+            1.0 - one_minus
+        };
+        let s1 = (one_plus * one_minus).max(0.0).sqrt();
+        (hinge, c0, s0, c1, s1)
+    } else {
+        (Vec3A::ZERO, 1.0, 0.0, 1.0, 0.0)
+    };
+    // Δ = θ1 − θ0.
+    let cos_d = c1 * c0 + s1 * s0;
+    let sin_d = s1 * c0 - c1 * s0;
+    let hinge_ms = mid_from_start.mul_vec3a(hinge).normalize_or_zero();
+    let mid_rot = if hinge_ms == Vec3A::ZERO {
+        Quat::IDENTITY
+    } else {
+        axis_cos_sin(hinge_ms, cos_d, sin_d)
+    };
+    let end_final_ss = mid_ss + rotate_cos_sin(hinge, cos_d, sin_d, v);
+
+    // Start joint: the end onto the target, then the chain's plane about start → target
+    // so that its normal is target × pole (the middle joint on the pole's side).
+    let to_target = arc(end_final_ss, target_ss, hinge);
+    let mut start_rot = to_target;
+    let t2 = target_ss.length_squared();
+    if t2 > 0.0 {
+        let t_axis = target_ss * (1.0 / t2.sqrt());
+        let normal = to_target * hinge;
+        let reference = target_ss.cross(pole_ss);
+        if reference.length_squared() > 1e-12 * t2 * pole_ss.length_squared() {
+            start_rot = arc(normal, reference, t_axis) * start_rot;
+        }
+        if goal.twist_rad != 0.0 {
+            start_rot = Quat::from_axis_angle(Vec3::from(t_axis), goal.twist_rad) * start_rot;
+        }
+    }
+    TwoBoneCorrection {
+        start: weighted(start_rot, goal.weight),
+        mid: weighted(mid_rot, goal.weight),
+        reached,
+    }
+}
