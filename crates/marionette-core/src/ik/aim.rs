@@ -5,7 +5,7 @@
 use glam::{Mat4, Quat, Vec3, Vec3A};
 
 use super::error::{check_finite, check_joint, check_unit, IkError};
-use super::math::{affine, arc, inverse, weighted};
+use super::math::{affine, arc, inverse, turn_about, weighted};
 use crate::skeleton::{JointIndex, Skeleton};
 
 /// What the game asks of an aiming joint this frame (model space).
@@ -153,7 +153,7 @@ pub fn aim(joint: &Mat4, axes: &AimAxes, goal: &AimGoal) -> AimCorrection {
     let n_up = up.cross(to_target);
     let n_pole = pole.cross(to_target);
     if n_up.length_squared() > 0.0 && n_pole.length_squared() > 0.0 {
-        q = arc(n_up, n_pole, t_axis) * q;
+        q = turn_about(t_axis, n_up, n_pole) * q;
     }
     if goal.twist_rad != 0.0 {
         q = Quat::from_axis_angle(Vec3::from(t_axis), goal.twist_rad) * q;

@@ -8,6 +8,7 @@ use glam::{Mat4, Vec3, Vec3A};
 
 use super::error::{check_finite, check_joint, IkError};
 use super::math::{affine, arc, inverse3, weighted};
+
 use super::pose::{descendants, update_model};
 use super::two_bone::{TwoBoneGoal, TwoBoneIk};
 use crate::skeleton::{JointIndex, Skeleton, NO_PARENT};
@@ -189,7 +190,7 @@ impl FootPlacement {
         let mut normals = [Vec3::Y; 2];
         let mut drop = 0.0f32;
         for (i, leg) in self.legs.iter().enumerate() {
-            let p = Vec3::from(model[leg.ik.end as usize].w_axis.truncate());
+            let p = model[leg.ik.end as usize].w_axis.truncate();
             let (h, n) = ground.at(p.x, p.z);
             let (h, n) = if h.is_finite() && n.is_finite() && n.y > 0.0 {
                 (h, n.normalize())
@@ -221,7 +222,8 @@ impl FootPlacement {
         }
         for (i, leg) in self.legs.iter().enumerate() {
             let ik = &leg.ik;
-            let pos = |j: JointIndex| Vec3::from(model[j as usize].w_axis.truncate());
+            let animated = rotation_of(&model[ik.end as usize]);
+            let pos = |j: JointIndex| model[j as usize].w_axis.truncate();
             let (s, m, e) = (pos(ik.start), pos(ik.mid), pos(ik.end));
             let axis = e - s;
             let knee = (m - s) - axis * ((m - s).dot(axis) / axis.length_squared().max(1e-30));
@@ -235,11 +237,14 @@ impl FootPlacement {
             local.rotate(ik.start as usize, c.start);
             local.rotate(ik.mid as usize, c.mid);
             update_model(&self.parents, &self.below_hips[i], |j| local.get(j), model);
-            // The ankle from flat ground to the ground's slope.
+            // The ankle keeps its animated orientation, turned from flat ground to the
+            // ground's slope: model rotation `slope · animated`.
             let a = ik.end as usize;
-            if let Some(inv) = inverse3(&affine(&model[a]).matrix3) {
-                let turn = arc(inv * Vec3A::Y, inv * Vec3A::from(normals[i]), Vec3A::ZERO);
-                local.rotate(a, weighted(turn, w));
+            let slope = weighted(arc(Vec3A::Y, Vec3A::from(normals[i]), Vec3A::X), w);
+            let now = rotation_of(&model[a]);
+            let turn = now.conjugate() * slope * animated;
+            if turn.is_finite() {
+                local.rotate(a, turn.normalize());
                 update_model(
                     &self.parents,
                     &self.below_ankles[i],
@@ -252,11 +257,20 @@ impl FootPlacement {
     }
 }
 
+/// The rotation of a model matrix (its scale divided out).
+fn rotation_of(m: &Mat4) -> glam::Quat {
+    let (_, r, _) = affine(m).to_scale_rotation_translation();
+    r
+}
+
 /// Reading and writing one joint of a pose, AoS or SoA.
 pub(crate) trait PoseAccess {
     fn get(&self, joint: usize) -> Transform;
     fn set(&mut self, joint: usize, t: &Transform);
     fn rotate(&mut self, joint: usize, correction: glam::Quat) {
+        if correction == glam::Quat::IDENTITY {
+            return;
+        }
         let mut t = self.get(joint);
         t.rotation = (t.rotation * correction).normalize();
         self.set(joint, &t);

@@ -38,46 +38,69 @@ pub(crate) fn inverse3(m: &Mat3A) -> Option<Mat3A> {
 }
 
 /// The shortest rotation taking the direction of `from` onto the direction of `to`
-/// (neither need be unit length); identity where either is zero. Opposite vectors turn
-/// half a turn about `fallback_axis` when it is perpendicular to `from`, else about any
-/// axis perpendicular to `from`.
+/// (neither need be unit length); identity where either is zero. Exactly opposite vectors
+/// turn half a turn about `fallback_axis` made perpendicular to `from` (any perpendicular
+/// axis where that is parallel to `from`).
+///
+/// Half-angle forms without trigonometry: `(from × to, |from||to| + from·to)` for angles up
+/// to 90°; beyond, where that sum cancels, the same rotation as a half turn composed with
+/// the small remaining angle, `(k·(|from||to| − from·to), |from × to|)` with `k` the unit
+/// axis made exactly perpendicular to `from` — accurate to f32 rounding up to opposite
+/// vectors.
 #[inline(always)]
 pub(crate) fn arc(from: Vec3A, to: Vec3A, fallback_axis: Vec3A) -> Quat {
-    let l2 = from.length_squared() * to.length_squared();
+    let (f2, t2) = (from.length_squared(), to.length_squared());
+    let l2 = f2 * t2;
     if l2 == 0.0 || !l2.is_finite() {
         return Quat::IDENTITY;
     }
     let l = l2.sqrt();
-    let w = l + from.dot(to);
-    // `w / l` is 1 + cos(angle): below 1e-6 the vectors are opposite within ~1.4e-3 rad and
-    // their cross product no longer gives a reliable axis.
-    if w <= 1e-6 * l {
-        let a = fallback_axis - from * (fallback_axis.dot(from) / from.length_squared());
-        let a = if a.length_squared() > 1e-12 * fallback_axis.length_squared().max(1e-30) {
+    let dot = from.dot(to);
+    let c = from.cross(to);
+    if dot >= 0.0 {
+        return Quat::from_xyzw(c.x, c.y, c.z, l + dot).normalize();
+    }
+    let k = c - from * (c.dot(from) / f2);
+    let k2 = k.length_squared();
+    if k2 <= 1e-14 * l2 {
+        // Opposite within f32 rounding.
+        let a = fallback_axis - from * (fallback_axis.dot(from) / f2);
+        let a = if a.length_squared() > 1e-12 * fallback_axis.length_squared() && a != Vec3A::ZERO {
             a.normalize()
         } else {
             Vec3A::from(glam::Vec3::from(from).any_orthonormal_vector())
         };
         return Quat::from_xyzw(a.x, a.y, a.z, 0.0);
     }
-    let c = from.cross(to);
-    Quat::from_xyzw(c.x, c.y, c.z, w).normalize()
+    let kn = k2.sqrt();
+    let v = k * ((l - dot) / kn);
+    Quat::from_xyzw(v.x, v.y, v.z, kn).normalize()
 }
 
 /// The rotation about unit `axis` by the angle of cosine `cos` and sine `sin` (the pair
-/// need only be proportional to them): half-angle form `(axis·sin, 1 + cos)`, normalized.
+/// need only be proportional to them): half-angle form `(axis·sin, r + cos)` up to 90°,
+/// `(axis·(r − cos), sin)` beyond (the same rotation, without the cancellation of
+/// `r + cos` near a half turn).
 #[inline(always)]
 pub(crate) fn axis_cos_sin(axis: Vec3A, cos: f32, sin: f32) -> Quat {
     let r = (cos * cos + sin * sin).sqrt();
     if r == 0.0 {
         return Quat::IDENTITY;
     }
-    let w = r + cos;
-    if w <= 1e-7 * r {
-        return Quat::from_xyzw(axis.x, axis.y, axis.z, 0.0);
+    if cos >= 0.0 {
+        let v = axis * sin;
+        Quat::from_xyzw(v.x, v.y, v.z, r + cos).normalize()
+    } else {
+        let v = axis * (r - cos);
+        Quat::from_xyzw(v.x, v.y, v.z, sin).normalize()
     }
-    let v = axis * sin;
-    Quat::from_xyzw(v.x, v.y, v.z, w).normalize()
+}
+
+/// The rotation about unit `axis` that turns `from` onto the direction of `to`, both
+/// perpendicular to `axis` (identity where either is zero).
+#[inline(always)]
+pub(crate) fn turn_about(axis: Vec3A, from: Vec3A, to: Vec3A) -> Quat {
+    axis_cos_sin(axis, from.dot(to), axis.dot(from.cross(to)))
 }
 
 /// `q` with a non-negative `w` (the same rotation), so that a blend with identity takes the

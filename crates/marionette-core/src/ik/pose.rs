@@ -7,14 +7,21 @@ use crate::skeleton::{JointIndex, Skeleton, NO_PARENT};
 use crate::soa::{SoaTransform, LANES};
 use crate::transform::Transform;
 
-/// `local[joint].rotation = local[joint].rotation * correction` (renormalized).
+/// `local[joint].rotation = local[joint].rotation * correction` (renormalized); an
+/// identity correction leaves the pose bit for bit as it was.
 pub fn apply_correction(local: &mut [Transform], joint: JointIndex, correction: Quat) {
+    if correction == Quat::IDENTITY {
+        return;
+    }
     let t = &mut local[joint as usize];
     t.rotation = (t.rotation * correction).normalize();
 }
 
 /// [`apply_correction`] on an SoA pose (joint `j` is lane `j % 4` of group `j / 4`).
 pub fn apply_correction_soa(local: &mut [SoaTransform], joint: JointIndex, correction: Quat) {
+    if correction == Quat::IDENTITY {
+        return;
+    }
     let j = joint as usize;
     let r = &mut local[j / LANES].rotation;
     let q = r.lane(j % LANES);

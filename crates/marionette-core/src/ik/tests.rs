@@ -547,3 +547,33 @@ fn aim_zero_scale() {
     );
     assert_rot(c.rotation, Quat::IDENTITY, "zero scale");
 }
+
+#[test]
+fn arc_and_axis_rotations_keep_f32_precision_up_to_half_turns() {
+    let mut s = 0x9e3779b97f4a7c15u64;
+    let mut r = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+    };
+    let mut worst = 0.0f64;
+    let mut worst_cs = 0.0f64;
+    for _ in 0..100000 {
+        let a = glam::Vec3A::new(r(), r(), r());
+        let b = glam::Vec3A::new(r(), r(), r());
+        let q = super::math::arc(a, b, glam::Vec3A::Z);
+        let ra = (q.as_dquat() * glam::DVec3::new(a.x as f64, a.y as f64, a.z as f64)).normalize();
+        let bb = glam::DVec3::new(b.x as f64, b.y as f64, b.z as f64).normalize();
+        worst = worst.max((ra - bb).length());
+        let axis = glam::Vec3A::new(r(), r(), r()).normalize();
+        let ang = r() * 3.1;
+        let q2 = super::math::axis_cos_sin(axis, ang.cos(), ang.sin());
+        let q3 = glam::Quat::from_axis_angle(axis.into(), ang);
+        worst_cs = worst_cs.max((q2.as_dquat().dot(q3.as_dquat()).abs() - 1.0).abs());
+    }
+    // Random pairs include nearly opposite vectors, where `(a × b, |a||b| + a·b)` alone
+    // loses ~1e-4 rad.
+    assert!(worst <= 1e-6, "arc {worst}");
+    assert!(worst_cs <= 1e-6, "axis_cos_sin {worst_cs}");
+}

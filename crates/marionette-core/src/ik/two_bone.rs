@@ -11,7 +11,9 @@
 use glam::{Affine3A, Mat4, Quat, Vec3, Vec3A};
 
 use super::error::{check_finite, check_joint, check_unit, IkError};
-use super::math::{affine, arc, axis_cos_sin, inverse, inverse3, rotate_cos_sin, weighted};
+use super::math::{
+    affine, arc, axis_cos_sin, inverse, inverse3, rotate_cos_sin, turn_about, weighted,
+};
 use crate::skeleton::{JointIndex, Skeleton};
 
 /// What the game asks of a two-bone chain this frame (model space).
@@ -283,7 +285,7 @@ fn solve_ss(
         let normal = to_target * hinge;
         let reference = target_ss.cross(pole_ss);
         if reference.length_squared() > 1e-12 * t2 * pole_ss.length_squared() {
-            start_rot = arc(normal, reference, t_axis) * start_rot;
+            start_rot = turn_about(t_axis, normal, reference) * start_rot;
         }
         if goal.twist_rad != 0.0 {
             start_rot = Quat::from_axis_angle(Vec3::from(t_axis), goal.twist_rad) * start_rot;
