@@ -5,6 +5,7 @@ mod bake_sprites;
 mod bench;
 mod compress;
 mod events;
+mod ik_spec;
 mod info;
 mod load;
 mod playback_args;

@@ -35,6 +35,11 @@ pub struct SampleArgs {
     /// decrease.
     #[arg(long, value_name = "JOINT")]
     pub root_motion: Option<String>,
+    /// IK applied to each sample after the clip (repeatable, in order; see docs/IK.md):
+    /// `two-bone:START,MID,END@X,Y,Z[,pole=X,Y,Z]`, `aim:JOINT@X,Y,Z[,forward=..][,up=..]`,
+    /// `fabrik:J1,..,JN@X,Y,Z`, `ccd:...`; targets in model space, joints by name or #index.
+    #[arg(long = "ik", value_name = "SPEC", allow_hyphen_values = true)]
+    pub ik: Vec<String>,
 }
 
 /// Root motion of one sample, in the character's space.
@@ -84,6 +89,8 @@ pub struct SampleOut {
     pub weights: Vec<WeightsOut>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub root_motion: Option<RootMotionOut>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub ik: Vec<crate::ik_spec::IkOut>,
 }
 
 #[derive(Serialize)]
@@ -169,6 +176,7 @@ pub fn capture(asset: &Asset, time: f64, buffers: &PoseBuffers) -> Result<Sample
         meshes,
         weights,
         root_motion: None,
+        ik: Vec::new(),
     })
 }
 
@@ -206,6 +214,7 @@ pub fn sample_player(
         return Err(format!("--time {t} is not a finite number of seconds"));
     }
     let mut buffers = asset.model.pose_buffers();
+    let mut ik = crate::ik_spec::IkSpecs::parse(&asset.model, &args.ik)?;
     let mut samples = Vec::with_capacity(args.times.len());
     let mut previous: Option<RootMotionAccum> = None;
     for &time in &args.times {
@@ -217,7 +226,12 @@ pub fn sample_player(
         animator
             .write_pose_buffers(&mut buffers)
             .map_err(|e| e.to_string())?;
+        let ik_out = match ik.as_mut() {
+            Some(ik) => ik.apply(&asset.model, &mut buffers)?,
+            None => Vec::new(),
+        };
         let mut sample = capture(asset, time, &buffers)?;
+        sample.ik = ik_out;
         if args.root_motion.is_some() {
             let total = animator.root_motion_total();
             let prev = previous.unwrap_or(total);
@@ -326,6 +340,14 @@ pub fn print_samples(samples: &[SampleOut]) {
         }
         for w in &s.weights {
             println!("  weights node {}: {:?}", w.node, w.weights);
+        }
+        for ik in &s.ik {
+            println!(
+                "  ik {}: {}, error {:.3e}",
+                ik.spec,
+                if ik.reached { "reached" } else { "not reached" },
+                ik.error
+            );
         }
     }
 }

@@ -13,6 +13,7 @@ use crate::transform::Transform;
 
 use super::error::AnimatorError;
 use super::events::{AnimatorEvent, EventSink};
+use super::ik_step::IkStep;
 use super::inertial::VELOCITY_PROBE_SECS;
 use super::layer::{
     with_scratch, Layer, LayerMode, LayerSpec, LayerState, Scratch, Transition, TransitionMode,
@@ -96,6 +97,8 @@ pub struct Animator {
     events: EventSink,
     root_delta: RootMotion,
     root_total: RootMotionAccum,
+    /// IK jobs run after the layers (none by default).
+    ik: Option<Box<IkStep>>,
 }
 
 impl Animator {
@@ -149,6 +152,7 @@ impl Animator {
             events: EventSink::new(),
             root_delta: RootMotion::IDENTITY,
             root_total: RootMotionAccum::default(),
+            ik: None,
             rig,
         };
         a.refresh();
@@ -490,6 +494,9 @@ impl Animator {
             Mat4::IDENTITY,
             &mut model_mats,
         );
+        if let Some(ik) = self.ik.as_deref_mut() {
+            ik.apply_soa(&mut local, &mut model_mats);
+        }
         // Palette-only animators (crowds) write their palettes with streaming stores: read
         // by a renderer later, they need not displace this thread's cache.
         let stream = self.outputs == Outputs::PALETTES;
@@ -524,6 +531,31 @@ impl Animator {
         } else {
             s.model = model_mats;
         }
+    }
+
+    /// Runs `step`'s IK jobs on every update from now on, after the layers and before
+    /// model matrices and palettes are final (replaces any earlier step); the outputs are
+    /// recomputed at once. The jobs must be built on this rig's skeleton.
+    pub fn set_ik(&mut self, step: IkStep) -> Result<(), AnimatorError> {
+        if step.parents() != self.rig.model.skeleton.parents() {
+            return Err(AnimatorError::Invalid(
+                "the IK step was built for another skeleton".into(),
+            ));
+        }
+        self.ik = Some(Box::new(step));
+        self.refresh();
+        Ok(())
+    }
+
+    /// The IK step, if any.
+    #[must_use]
+    pub fn ik(&self) -> Option<&IkStep> {
+        self.ik.as_deref()
+    }
+
+    /// The IK step, to set goals ([`IkStep::set_goal`]); they apply from the next update.
+    pub fn ik_mut(&mut self) -> Option<&mut IkStep> {
+        self.ik.as_deref_mut()
     }
 
     /// The local pose (SoA: four joints per element; see [`crate::soa`]); empty unless

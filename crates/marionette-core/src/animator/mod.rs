@@ -28,6 +28,8 @@
 //! * **Events** of every playing clip, exactly once per occurrence across wraps, reverse
 //!   play and fades (the rules of [`crate::events`]), with the layer, clip and weight.
 //! * **Root motion** ([`root_motion`]).
+//! * **IK** ([`IkStep`], [`Animator::set_ik`]): jobs of [`crate::ik`] run on the composed
+//!   pose, with goals the game sets, before model matrices and palettes are final.
 //!
 //! Everything runs on the SIMD path ([`crate::soa`]): clips are sampled as [`SoaClip`]s
 //! with a 4-byte cursor each, blended with the SoA layer kernels, converted to model space
@@ -44,6 +46,7 @@
 mod animator;
 mod error;
 mod events;
+mod ik_step;
 pub mod inertial;
 mod layer;
 mod motion;
@@ -55,6 +58,7 @@ mod sequence;
 pub use animator::{affine_rows_bytes, AffineRows, Animator, Outputs};
 pub use error::AnimatorError;
 pub use events::{AnimatorEvent, MAX_EVENTS_PER_UPDATE};
+pub use ik_step::{IkGoal, IkJob, IkOutcome, IkStep};
 pub use layer::{
     LayerMode, LayerSpec, LayerState, SyncMode, Transition, TransitionMode, MAX_SLOTS,
 };

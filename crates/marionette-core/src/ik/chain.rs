@@ -11,8 +11,9 @@ use glam::{Affine3A, Mat4, Quat, Vec3, Vec3A};
 
 use super::error::{check_finite, check_joint, IkError};
 use super::math::{affine, arc, inverse3};
+use super::pose::PoseAccess;
 use crate::skeleton::{JointIndex, Skeleton, NO_PARENT};
-use crate::soa::{SoaTransform, LANES};
+use crate::soa::SoaTransform;
 use crate::transform::Transform;
 
 /// Most joints a [`ChainIk`] may hold (its solve works in fixed-size stack buffers).
@@ -309,16 +310,7 @@ impl ChainIk {
         target: Vec3,
         weight: f32,
     ) -> ChainResult {
-        let mut chain = [Transform::IDENTITY; MAX_CHAIN_JOINTS];
-        let n = self.joints.len();
-        for (c, &j) in chain.iter_mut().zip(&self.joints) {
-            *c = local[j as usize];
-        }
-        let r = self.solve_chain(self.parent_model(model), &mut chain[..n], target, weight);
-        for (c, &j) in chain.iter().zip(&self.joints[..n - 1]) {
-            local[j as usize].rotation = c.rotation;
-        }
-        r
+        self.solve_pose(model, local, target, weight)
     }
 
     /// [`ChainIk::solve`] on an SoA pose.
@@ -329,16 +321,28 @@ impl ChainIk {
         target: Vec3,
         weight: f32,
     ) -> ChainResult {
+        self.solve_pose(model, local, target, weight)
+    }
+
+    pub(crate) fn solve_pose<P: PoseAccess + ?Sized>(
+        &self,
+        model: &[Mat4],
+        local: &mut P,
+        target: Vec3,
+        weight: f32,
+    ) -> ChainResult {
         let mut chain = [Transform::IDENTITY; MAX_CHAIN_JOINTS];
         let n = self.joints.len();
         for (c, &j) in chain.iter_mut().zip(&self.joints) {
-            let j = j as usize;
-            *c = local[j / LANES].lane(j % LANES);
+            *c = local.get(j as usize);
         }
         let r = self.solve_chain(self.parent_model(model), &mut chain[..n], target, weight);
         for (c, &j) in chain.iter().zip(&self.joints[..n - 1]) {
-            let j = j as usize;
-            local[j / LANES].rotation.set_lane(j % LANES, c.rotation);
+            let mut t = local.get(j as usize);
+            if t.rotation != c.rotation {
+                t.rotation = c.rotation;
+                local.set(j as usize, &t);
+            }
         }
         r
     }

@@ -9,10 +9,10 @@ use glam::{Mat4, Vec3, Vec3A};
 use super::error::{check_finite, check_joint, IkError};
 use super::math::{affine, arc, inverse3, weighted};
 
-use super::pose::{descendants, update_model};
+use super::pose::{descendants, update_model, PoseAccess};
 use super::two_bone::{TwoBoneGoal, TwoBoneIk};
 use crate::skeleton::{JointIndex, Skeleton, NO_PARENT};
-use crate::soa::{SoaTransform, LANES};
+use crate::soa::SoaTransform;
 use crate::transform::Transform;
 
 /// The ground under the character, model space.
@@ -85,6 +85,8 @@ pub struct FootResult {
     pub pelvis_offset_m: f32,
     /// Whether each leg's ankle reached its target.
     pub reached: [bool; 2],
+    /// The larger distance of an ankle from its target after the solve, model units.
+    pub error_m: f32,
 }
 
 /// Foot placement for a two-legged character, checked once.
@@ -156,7 +158,7 @@ impl FootPlacement {
         ground: &Ground,
         weight: f32,
     ) -> FootResult {
-        self.solve_with(local, model, ground, weight)
+        self.solve_pose(local, model, ground, weight)
     }
 
     /// [`FootPlacement::solve`] on an SoA pose.
@@ -167,10 +169,10 @@ impl FootPlacement {
         ground: &Ground,
         weight: f32,
     ) -> FootResult {
-        self.solve_with(local, model, ground, weight)
+        self.solve_pose(local, model, ground, weight)
     }
 
-    fn solve_with<P: PoseAccess + ?Sized>(
+    pub(crate) fn solve_pose<P: PoseAccess + ?Sized>(
         &self,
         local: &mut P,
         model: &mut [Mat4],
@@ -180,6 +182,7 @@ impl FootPlacement {
         let mut result = FootResult {
             pelvis_offset_m: 0.0,
             reached: [false; 2],
+            error_m: 0.0,
         };
         if weight.is_nan() || weight <= 0.0 {
             return result;
@@ -237,6 +240,8 @@ impl FootPlacement {
             local.rotate(ik.start as usize, c.start);
             local.rotate(ik.mid as usize, c.mid);
             update_model(&self.parents, &self.below_hips[i], |j| local.get(j), model);
+            let reached_at = model[ik.end as usize].w_axis.truncate();
+            result.error_m = result.error_m.max((reached_at - targets[i]).length());
             // The ankle keeps its animated orientation, turned from flat ground to the
             // ground's slope: model rotation `slope · animated`.
             let a = ik.end as usize;
@@ -261,36 +266,4 @@ impl FootPlacement {
 fn rotation_of(m: &Mat4) -> glam::Quat {
     let (_, r, _) = affine(m).to_scale_rotation_translation();
     r
-}
-
-/// Reading and writing one joint of a pose, AoS or SoA.
-pub(crate) trait PoseAccess {
-    fn get(&self, joint: usize) -> Transform;
-    fn set(&mut self, joint: usize, t: &Transform);
-    fn rotate(&mut self, joint: usize, correction: glam::Quat) {
-        if correction == glam::Quat::IDENTITY {
-            return;
-        }
-        let mut t = self.get(joint);
-        t.rotation = (t.rotation * correction).normalize();
-        self.set(joint, &t);
-    }
-}
-
-impl PoseAccess for [Transform] {
-    fn get(&self, joint: usize) -> Transform {
-        self[joint]
-    }
-    fn set(&mut self, joint: usize, t: &Transform) {
-        self[joint] = *t;
-    }
-}
-
-impl PoseAccess for [SoaTransform] {
-    fn get(&self, joint: usize) -> Transform {
-        self[joint / LANES].lane(joint % LANES)
-    }
-    fn set(&mut self, joint: usize, t: &Transform) {
-        self[joint / LANES].set_lane(joint % LANES, t);
-    }
 }

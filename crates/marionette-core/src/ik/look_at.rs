@@ -78,6 +78,12 @@ impl LookAtChain {
         })
     }
 
+    /// The first joint's axes given at construction.
+    #[must_use]
+    pub fn axes(&self) -> &AimAxes {
+        &self.axes
+    }
+
     /// The chain's joints, aiming joint first.
     #[must_use]
     pub fn joints(&self) -> &[JointIndex] {

@@ -31,7 +31,7 @@ mod error;
 mod foot;
 mod look_at;
 mod math;
-mod pose;
+pub(crate) mod pose;
 mod two_bone;
 
 pub use aim::{aim, AimAxes, AimCorrection, AimGoal, AimIk};
@@ -40,9 +40,11 @@ pub use chain::{
 };
 pub use error::IkError;
 pub use foot::{FootPlacement, FootResult, Ground, Leg};
-pub use look_at::{LookAtChain, MAX_LOOK_AT_JOINTS};
+pub use look_at::{LookAtChain, LookAtCorrection, MAX_LOOK_AT_JOINTS};
 pub use pose::{apply_correction, apply_correction_soa, descendants, update_model};
-pub use two_bone::{two_bone, TwoBoneCorrection, TwoBoneGoal, TwoBoneIk, TwoBoneSettings};
+pub use two_bone::{
+    mid_axis_from_pose, two_bone, TwoBoneCorrection, TwoBoneGoal, TwoBoneIk, TwoBoneSettings,
+};
 
 use crate::skeleton::{JointIndex, Skeleton, NO_PARENT};
 

@@ -66,3 +66,38 @@ pub fn update_model(
         };
     }
 }
+
+/// Reading and writing one joint of a pose, AoS or SoA.
+pub(crate) trait PoseAccess {
+    /// Joint `joint`'s local transform.
+    fn get(&self, joint: usize) -> Transform;
+    /// Sets joint `joint`'s local transform.
+    fn set(&mut self, joint: usize, t: &Transform);
+    /// `rotation = rotation * correction` (identity leaves the joint untouched).
+    fn rotate(&mut self, joint: usize, correction: glam::Quat) {
+        if correction == glam::Quat::IDENTITY {
+            return;
+        }
+        let mut t = self.get(joint);
+        t.rotation = (t.rotation * correction).normalize();
+        self.set(joint, &t);
+    }
+}
+
+impl PoseAccess for [Transform] {
+    fn get(&self, joint: usize) -> Transform {
+        self[joint]
+    }
+    fn set(&mut self, joint: usize, t: &Transform) {
+        self[joint] = *t;
+    }
+}
+
+impl PoseAccess for [SoaTransform] {
+    fn get(&self, joint: usize) -> Transform {
+        self[joint / LANES].lane(joint % LANES)
+    }
+    fn set(&mut self, joint: usize, t: &Transform) {
+        self[joint / LANES].set_lane(joint % LANES, t);
+    }
+}

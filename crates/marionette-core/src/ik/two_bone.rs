@@ -152,6 +152,35 @@ impl TwoBoneIk {
     }
 }
 
+/// The middle joint's hinge axis (its own local space, unit) for the chain posed as
+/// `start`, `mid`, `end` (model matrices): the normal of the bones' plane where the chain
+/// is bent by more than about 0.5°, else the normal that bends it towards model-space
+/// `pole`. `None` where neither is defined (zero bones, pole along the chain, singular
+/// matrices). Use it on the rest pose (or a reference pose) to set up
+/// [`TwoBoneSettings::mid_axis`].
+#[must_use]
+pub fn mid_axis_from_pose(start: &Mat4, mid: &Mat4, end: &Mat4, pole: Vec3) -> Option<Vec3> {
+    let (s, m, e) = (
+        start.w_axis.truncate(),
+        mid.w_axis.truncate(),
+        end.w_axis.truncate(),
+    );
+    let (u, v) = (s - m, e - m);
+    let n = u.cross(v);
+    let ab = u.length() * v.length();
+    let axis_ms = if ab > 0.0 && n.length() > 1e-2 * ab {
+        n
+    } else {
+        let d = e - s;
+        let p = pole - d * (pole.dot(d) / d.length_squared().max(f32::MIN_POSITIVE));
+        d.cross(p)
+    };
+    let inv = inverse3(&affine(mid).matrix3)?;
+    let local = Vec3::from(inv * Vec3A::from(axis_ms));
+    let l = local.length();
+    (l.is_finite() && l > 1e-12).then(|| local / l)
+}
+
 /// The two-bone kernel on the model matrices of the three joints (ozz's `IKTwoBoneJob`
 /// inputs); `settings` must have passed [`TwoBoneSettings::validate`].
 ///
