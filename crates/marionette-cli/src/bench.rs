@@ -113,6 +113,99 @@ struct Report {
     quantized: QuantizedRow,
     crowd: Vec<CrowdRow>,
     animator: AnimatorBlock,
+    /// IK jobs per call on the blended pose (null without `LeftUpLeg`/`LeftLeg`/`LeftFoot`
+    /// and `Head` joints).
+    ik: Option<IkBlock>,
+}
+
+/// IK per call, on the blended pose's model matrices, a new target per call from a fixed
+/// pseudo-random table (ozz's peer benchmark's: x, z in [−0.5, 0.5), y in [0, 1)).
+#[derive(Serialize)]
+struct IkBlock {
+    /// Two-bone on the left leg (pole +Z, soften 0.97, weight 1).
+    two_bone_ns: f64,
+    /// Aim on the head (forward +X, up +Y, pole +Y).
+    aim_ns: f64,
+    /// FABRIK on the four joints from the left hip to the first joint below the ankle
+    /// (16 iterations, tolerance 1e-4), starting each call from the same pose.
+    fabrik4_ns: f64,
+}
+
+/// The `"ik"` block: `None` where the skeleton lacks the joints.
+fn ik_block(
+    model: &marionette_core::Model,
+    model_mats: &[Mat4],
+    local: &[marionette_core::Transform],
+) -> Option<IkBlock> {
+    use marionette_core::ik::{
+        mid_axis_from_pose, AimAxes, AimGoal, AimIk, ChainIk, ChainSettings, TwoBoneGoal,
+        TwoBoneIk, TwoBoneSettings,
+    };
+    let skeleton = &model.skeleton;
+    let find = |n: &str| skeleton.find_by_name(n);
+    let (hip, knee, ankle, head) = (
+        find("LeftUpLeg")?,
+        find("LeftLeg")?,
+        find("LeftFoot")?,
+        find("Head")?,
+    );
+    let mut rest = model.pose_buffers();
+    rest.local.copy_from_slice(model.rest_local());
+    model.finish_pose(&mut rest).ok()?;
+    let r = |j: u32| &rest.model[j as usize];
+    let mid_axis = mid_axis_from_pose(r(hip), r(knee), r(ankle), Vec3::Z)?;
+    let leg = TwoBoneIk::new(
+        skeleton,
+        hip,
+        knee,
+        ankle,
+        TwoBoneSettings {
+            mid_axis,
+            soften: 0.97,
+        },
+    )
+    .ok()?;
+    let aim = AimIk::new(skeleton, head, AimAxes::default()).ok()?;
+    let mut seed = 12345u32;
+    let mut rnd = || {
+        seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        (seed >> 8) as f32 * (1.0 / 16_777_216.0)
+    };
+    let targets: Vec<Vec3> = (0..4096)
+        .map(|_| Vec3::new(rnd() - 0.5, rnd(), rnd() - 0.5))
+        .collect();
+    let mut k = 0usize;
+    let mut next = || {
+        k += 1;
+        targets[k & 4095]
+    };
+    let two_bone_ns = median_ns(|| {
+        black_box(leg.solve(black_box(model_mats), &TwoBoneGoal::new(next(), Vec3::Z)));
+    });
+    let aim_ns = median_ns(|| {
+        black_box(aim.solve(black_box(model_mats), &AimGoal::new(next(), Vec3::Y)));
+    });
+    let toe =
+        (0..skeleton.joint_count() as u32).find(|&j| skeleton.parents()[j as usize] == ankle)?;
+    let chain = ChainIk::new(
+        skeleton,
+        &[hip, knee, ankle, toe],
+        &[],
+        ChainSettings::default(),
+    )
+    .ok()?;
+    let mut pose = local.to_vec();
+    let fabrik4_ns = median_ns(|| {
+        black_box(chain.solve(model_mats, &mut pose, next(), 1.0));
+        for j in [hip, knee, ankle] {
+            pose[j as usize].rotation = local[j as usize].rotation;
+        }
+    });
+    Some(IkBlock {
+        two_bone_ns,
+        aim_ns,
+        fabrik4_ns,
+    })
 }
 
 /// Most characters a crowd may be timed with (memory grows with it).
@@ -481,6 +574,14 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             }
         }
     }
+    // The blended pose's model matrices, as the IK jobs would see them.
+    local_to_model(
+        model.skeleton.parents(),
+        &blended,
+        Mat4::IDENTITY,
+        &mut model_mats,
+    );
+    let ik = ik_block(model, &model_mats, &blended);
     let report = Report {
         file: args.file.display().to_string(),
         clip: a.name.clone(),
@@ -518,6 +619,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             ns_per_character: animator_ns,
             crowd: animator_rows,
         },
+        ik,
     };
     if args.json {
         println!(
@@ -602,6 +704,12 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         println!(
             "  animator crowd of {:>6}, {} thread(s): {:8.3} ms/frame",
             r.characters, r.threads, r.ms_per_frame
+        );
+    }
+    if let Some(ik) = &report.ik {
+        println!(
+            "  IK per call: two-bone {:.0} ns, aim {:.0} ns, FABRIK 4 joints {:.0} ns",
+            ik.two_bone_ns, ik.aim_ns, ik.fabrik4_ns
         );
     }
     Ok(())

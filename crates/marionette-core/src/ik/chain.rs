@@ -454,6 +454,10 @@ impl ChainIk {
         };
         let correction = arc(inv * from, inv * to, self.axes[i]);
         let q = (chain[i].rotation * correction).normalize();
+        if self.limits[i] == JointLimit::FREE {
+            chain[i].rotation = q;
+            return;
+        }
         let rest = self.rest[i];
         let relative = rest.conjugate() * q;
         chain[i].rotation = (rest * self.limits[i].clamp(relative, self.axes[i])).normalize();

@@ -16,25 +16,29 @@ pub(crate) fn affine(m: &Mat4) -> Affine3A {
     }
 }
 
-/// The inverse of `m`, or `None` where it is singular (zero scale) or not finite.
+/// The inverse of `m`, or `None` where it is singular (zero scale) or not finite
+/// (cofactors computed once for the determinant and the inverse).
 #[inline(always)]
 pub(crate) fn inverse(m: &Affine3A) -> Option<Affine3A> {
-    let m3 = &m.matrix3;
-    let det = m3.determinant();
-    if det == 0.0 || !det.is_finite() {
-        return None;
-    }
-    Some(m.inverse())
+    let inv3 = inverse3(&m.matrix3)?;
+    Some(Affine3A {
+        matrix3: inv3,
+        translation: -(inv3 * m.translation),
+    })
 }
 
 /// The inverse of a 3×3 matrix, or `None` where it is singular.
 #[inline(always)]
 pub(crate) fn inverse3(m: &Mat3A) -> Option<Mat3A> {
-    let det = m.determinant();
+    let (x, y, z) = (m.x_axis, m.y_axis, m.z_axis);
+    let c0 = y.cross(z);
+    let det = x.dot(c0);
     if det == 0.0 || !det.is_finite() {
         return None;
     }
-    Some(m.inverse())
+    let r = 1.0 / det;
+    // Rows of the inverse are the cofactor columns over the determinant.
+    Some(Mat3A::from_cols(c0 * r, z.cross(x) * r, x.cross(y) * r).transpose())
 }
 
 /// The shortest rotation taking the direction of `from` onto the direction of `to`

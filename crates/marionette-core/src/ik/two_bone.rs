@@ -213,17 +213,17 @@ pub fn two_bone(
         return TwoBoneCorrection::NONE;
     };
     let end_pos = Vec3A::from_vec4(end.w_axis);
-    let mid_from_start = inv_mid3.mul_mat3(&start.matrix3);
-    solve_ss(&mid, &inv_start, &mid_from_start, end_pos, settings, goal)
+    solve_ss(&start, &mid, &inv_start, &inv_mid3, end_pos, settings, goal)
 }
 
-/// The solve in start space (`_ss`); `mid_from_start` maps start-space directions into
-/// the middle joint's space.
+/// The solve in start space (`_ss`); `inv_mid3` maps model-space directions into the
+/// middle joint's space.
 #[inline(always)]
 fn solve_ss(
+    start: &Affine3A,
     mid: &Affine3A,
     inv_start: &Affine3A,
-    mid_from_start: &glam::Mat3A,
+    inv_mid3: &glam::Mat3A,
     end_pos: Vec3A,
     settings: &TwoBoneSettings,
     goal: &TwoBoneGoal,
@@ -296,7 +296,9 @@ fn solve_ss(
     // Δ = θ1 − θ0.
     let cos_d = c1 * c0 + s1 * s0;
     let sin_d = s1 * c0 - c1 * s0;
-    let hinge_ms = mid_from_start.mul_vec3a(hinge).normalize_or_zero();
+    let hinge_ms = inv_mid3
+        .mul_vec3a(start.matrix3.mul_vec3a(hinge))
+        .normalize_or_zero();
     let mid_rot = if hinge_ms == Vec3A::ZERO {
         Quat::IDENTITY
     } else {
