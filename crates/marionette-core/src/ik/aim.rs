@@ -5,7 +5,7 @@
 use glam::{Mat4, Quat, Vec3, Vec3A};
 
 use super::error::{check_finite, check_joint, check_unit, IkError};
-use super::math::{affine, arc, inverse, turn_about, weighted};
+use super::math::{affine, arc_with_len, inverse, turn_about, weighted};
 use crate::skeleton::{JointIndex, Skeleton};
 
 /// What the game asks of an aiming joint this frame (model space).
@@ -144,7 +144,8 @@ pub fn aim(joint: &Mat4, axes: &AimAxes, goal: &AimGoal) -> AimCorrection {
         };
     }
     let aim_dir = offset + forward * ((r2 - across2).sqrt() - along);
-    let to_dir = arc(aim_dir, to_target, Vec3A::from(axes.up));
+    // Both on the sphere of radius |to_target|: |aim_dir| · |to_target| = r².
+    let to_dir = arc_with_len(aim_dir, to_target, r2, Vec3A::from(axes.up));
     let mut q = to_dir;
     let t_axis = to_target * (1.0 / r2.sqrt());
     // Up towards the pole: the plane (aim, up) onto the plane (aim, pole).

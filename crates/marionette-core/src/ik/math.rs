@@ -53,12 +53,18 @@ pub(crate) fn inverse3(m: &Mat3A) -> Option<Mat3A> {
 /// vectors.
 #[inline(always)]
 pub(crate) fn arc(from: Vec3A, to: Vec3A, fallback_axis: Vec3A) -> Quat {
-    let (f2, t2) = (from.length_squared(), to.length_squared());
-    let l2 = f2 * t2;
-    if l2 == 0.0 || !l2.is_finite() {
+    let l2 = from.length_squared() * to.length_squared();
+    arc_with_len(from, to, l2.sqrt(), fallback_axis)
+}
+
+/// [`arc`] where the caller knows `l = |from| · |to|` (one square root fewer).
+#[inline(always)]
+pub(crate) fn arc_with_len(from: Vec3A, to: Vec3A, l: f32, fallback_axis: Vec3A) -> Quat {
+    let f2 = from.length_squared();
+    let l2 = l * l;
+    if l == 0.0 || f2 == 0.0 || !l2.is_finite() {
         return Quat::IDENTITY;
     }
-    let l = l2.sqrt();
     let dot = from.dot(to);
     let c = from.cross(to);
     if dot >= 0.0 {

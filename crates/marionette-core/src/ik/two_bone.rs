@@ -12,7 +12,7 @@ use glam::{Affine3A, Mat4, Quat, Vec3, Vec3A};
 
 use super::error::{check_finite, check_joint, check_unit, IkError};
 use super::math::{
-    affine, arc, axis_cos_sin, inverse, inverse3, rotate_cos_sin, turn_about, weighted,
+    affine, arc_with_len, axis_cos_sin, inverse, inverse3, rotate_cos_sin, turn_about, weighted,
 };
 use crate::skeleton::{JointIndex, Skeleton};
 
@@ -242,13 +242,14 @@ fn solve_ss(
     let v = end_ss - mid_ss;
     let (a2, b2) = (u.length_squared(), v.length_squared());
     let ab2 = a2 * b2;
-    let ab = ab2.sqrt();
-    let (a, b) = (a2.sqrt(), b2.sqrt());
+    let n = u.cross(v);
+    let n2 = n.length_squared();
+    let d0_2 = target_ss.length_squared();
+    let (a, b, d0, n_len) = (a2.sqrt(), b2.sqrt(), d0_2.sqrt(), n2.sqrt());
+    let ab = a * b;
     let chain = a + b;
 
     // Softened target distance (ozz's 1 − 3⁴/(α + 3)⁴ approach to the full length).
-    let d0_2 = target_ss.length_squared();
-    let d0 = d0_2.sqrt();
     let soften_len = chain * settings.soften.clamp(0.0, 1.0);
     let ds = chain - soften_len;
     let (target_ss, d) = if d0 > soften_len && d0 > 0.0 && ds > 0.0 {
@@ -265,12 +266,10 @@ fn solve_ss(
 
     // Middle joint: from its current signed angle θ0 (about the hinge h) to the angle θ1
     // the law of cosines gives for distance d.
-    let n = u.cross(v);
-    let n2 = n.length_squared();
     let (hinge, c0, s0, c1, s1) = if ab2 > 0.0 {
         let hinge = if n2 > 1e-10 * ab2 {
             let sign = if n.dot(axis_ss) < 0.0 { -1.0 } else { 1.0 };
-            n * (sign / n2.sqrt())
+            n * (sign / n_len)
         } else {
             axis_ss.normalize_or_zero()
         };
@@ -308,7 +307,9 @@ fn solve_ss(
 
     // Start joint: the end onto the target, then the chain's plane about start → target
     // so that its normal is target × pole (the middle joint on the pole's side).
-    let to_target = arc(end_final_ss, target_ss, hinge);
+    // |end_final| is d where the triangle closes, else the nearest of |a − b|, a + b.
+    let end_len = d.clamp((a - b).abs(), chain);
+    let to_target = arc_with_len(end_final_ss, target_ss, end_len * d, hinge);
     let mut start_rot = to_target;
     let t2 = target_ss.length_squared();
     if t2 > 0.0 {
