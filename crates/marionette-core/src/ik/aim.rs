@@ -104,6 +104,9 @@ impl AimIk {
     }
 
     /// Solves against `model` (model-space matrices of every joint). Cannot fail.
+    ///
+    /// # Panics
+    /// If `model` is shorter than the skeleton it was set up on.
     #[must_use]
     pub fn solve(&self, model: &[Mat4], goal: &AimGoal) -> AimCorrection {
         aim(&model[self.joint as usize], &self.axes, goal)

@@ -303,6 +303,9 @@ impl ChainIk {
     /// Solves on `local` (the pose, AoS), with `model` its model matrices (only the chain
     /// root's parent is read): the chain's local rotations are replaced, blended from the
     /// input by `weight`. Refresh the model matrices below the root afterwards.
+    ///
+    /// # Panics
+    /// If `model` or `local` is shorter than the skeleton it was set up on.
     pub fn solve(
         &self,
         model: &[Mat4],

@@ -151,6 +151,9 @@ impl FootPlacement {
 
     /// Places the feet of `local` (AoS) on `ground`; `model` holds its model matrices and
     /// is kept up to date.
+    ///
+    /// # Panics
+    /// If `local` or `model` is shorter than the skeleton it was set up on.
     pub fn solve(
         &self,
         local: &mut [Transform],

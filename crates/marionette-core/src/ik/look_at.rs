@@ -92,6 +92,9 @@ impl LookAtChain {
 
     /// Solves against `model` (model matrices of the uncorrected pose); `goal.weight`
     /// scales every joint's weight. Apply `rotations[i]` to `joints()[i]`.
+    ///
+    /// # Panics
+    /// If `model` is shorter than the skeleton it was set up on.
     #[must_use]
     pub fn solve(&self, model: &[Mat4], goal: &AimGoal) -> LookAtCorrection {
         let mut out = LookAtCorrection {

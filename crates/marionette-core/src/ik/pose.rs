@@ -9,6 +9,9 @@ use crate::transform::Transform;
 
 /// `local[joint].rotation = local[joint].rotation * correction` (renormalized); an
 /// identity correction leaves the pose bit for bit as it was.
+///
+/// # Panics
+/// If `joint` is not in `local`.
 pub fn apply_correction(local: &mut [Transform], joint: JointIndex, correction: Quat) {
     if correction == Quat::IDENTITY {
         return;

@@ -140,6 +140,9 @@ impl TwoBoneIk {
 
     /// Solves against `model` (model-space matrices of every joint, from the pose the
     /// corrections will be applied to). Cannot fail; a non-finite goal gives no correction.
+    ///
+    /// # Panics
+    /// If `model` holds fewer matrices than the chain's joints need (it is the skeleton's).
     #[must_use]
     pub fn solve(&self, model: &[Mat4], goal: &TwoBoneGoal) -> TwoBoneCorrection {
         two_bone(
