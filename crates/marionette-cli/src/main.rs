@@ -7,6 +7,7 @@ mod compress;
 mod convert;
 mod events;
 mod graph_args;
+mod ik_spec;
 mod info;
 mod load;
 mod playback_args;

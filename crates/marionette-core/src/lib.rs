@@ -36,6 +36,7 @@ pub mod compress;
 pub mod crowd;
 pub mod deformation;
 pub mod graph;
+pub mod ik;
 pub mod model;
 pub mod soa;
 pub mod sprite;

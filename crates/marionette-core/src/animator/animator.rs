@@ -13,6 +13,7 @@ use crate::transform::Transform;
 
 use super::error::{finite, AnimatorError};
 use super::events::{AnimatorEvent, EventSink};
+use super::ik_step::IkStep;
 use super::inertial::VELOCITY_PROBE_SECS;
 use super::layer::{
     with_scratch, Layer, LayerMode, LayerSpec, LayerState, Scratch, Transition, TransitionMode,
@@ -98,6 +99,8 @@ pub struct Animator {
     root_total: RootMotionAccum,
     /// Root motion since the last [`Animator::update`] (composed by [`Animator::update_more`]).
     frame_root: RootMotion,
+    /// IK jobs run after the layers (none by default).
+    ik: Option<Box<IkStep>>,
 }
 
 impl Animator {
@@ -152,6 +155,7 @@ impl Animator {
             root_delta: RootMotion::IDENTITY,
             root_total: RootMotionAccum::default(),
             frame_root: RootMotion::IDENTITY,
+            ik: None,
             rig,
         };
         a.refresh();
@@ -575,6 +579,9 @@ impl Animator {
             Mat4::IDENTITY,
             &mut model_mats,
         );
+        if let Some(ik) = self.ik.as_deref_mut() {
+            ik.apply_soa(&mut local, &mut model_mats);
+        }
         // Palette-only animators (crowds) write their palettes with streaming stores: read
         // by a renderer later, they need not displace this thread's cache.
         let stream = self.outputs == Outputs::PALETTES;
@@ -609,6 +616,31 @@ impl Animator {
         } else {
             s.model = model_mats;
         }
+    }
+
+    /// Runs `step`'s IK jobs on every update from now on, after the layers and before
+    /// model matrices and palettes are final (replaces any earlier step); the outputs are
+    /// recomputed at once. The jobs must be built on this rig's skeleton.
+    pub fn set_ik(&mut self, step: IkStep) -> Result<(), AnimatorError> {
+        if step.parents() != self.rig.model.skeleton.parents() {
+            return Err(AnimatorError::Invalid(
+                "the IK step was built for another skeleton".into(),
+            ));
+        }
+        self.ik = Some(Box::new(step));
+        self.refresh();
+        Ok(())
+    }
+
+    /// The IK step, if any.
+    #[must_use]
+    pub fn ik(&self) -> Option<&IkStep> {
+        self.ik.as_deref()
+    }
+
+    /// The IK step, to set goals ([`IkStep::set_goal`]); they apply from the next update.
+    pub fn ik_mut(&mut self) -> Option<&mut IkStep> {
+        self.ik.as_deref_mut()
     }
 
     /// The local pose (SoA: four joints per element; see [`crate::soa`]); empty unless
