@@ -550,3 +550,51 @@ fn bad_graphs_are_refused_with_the_place() {
     );
     assert!(e.message.contains("parameter #0 does not exist"), "{e}");
 }
+
+#[test]
+fn a_split_update_equals_one_update() {
+    // What the machine relies on: update(a) + update_more(b) == update(a + b), events and
+    // root motion included.
+    let mut rig = common::rig();
+    rig.set_events(
+        0,
+        vec![marionette_core::ClipEvent {
+            name: "mark".into(),
+            time_secs: 0.2,
+        }],
+    )
+    .unwrap();
+    rig.set_root_motion(marionette_core::RootMotionSettings::new(0))
+        .unwrap();
+    let rig = Arc::new(rig);
+    let mk = || {
+        let mut a = Animator::new(rig.clone(), &[LayerSpec::base("base")]).unwrap();
+        a.play(0, MotionId(0), &Play::default()).unwrap();
+        a.update(0.05);
+        a
+    };
+    let (mut one, mut split) = (mk(), mk());
+    one.update(0.3);
+    split.update(0.1);
+    split.update_more(0.2);
+    assert_eq!(one.events().len(), 1);
+    assert_eq!(split.events().len(), 1);
+    assert!((one.events()[0].time_secs - split.events()[0].time_secs).abs() < 1e-9);
+    let (d1, d2) = (one.root_motion_delta(), split.root_motion_delta());
+    assert!(
+        d1.translation.abs_diff_eq(d2.translation, 1e-6),
+        "{d1:?} vs {d2:?}"
+    );
+    assert!(d1.translation.length() > 0.1, "{d1:?}");
+    for (x, y) in one.model_matrices().iter().zip(split.model_matrices()) {
+        assert!(x.abs_diff_eq(*y, 1e-6));
+    }
+}
+
+#[test]
+fn graph_types_are_send_and_sync() {
+    fn check<T: Send + Sync>() {}
+    check::<GraphDef>();
+    check::<GraphInstance>();
+    check::<marionette_core::graph::BlendSpace2D>();
+}
