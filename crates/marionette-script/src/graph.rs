@@ -34,6 +34,20 @@ struct GraphFile {
     layers: Vec<LayerFile>,
     #[serde(default, rename = "event")]
     events: Vec<EventSpec>,
+    #[serde(default, rename = "machine")]
+    nested: Vec<NestedFile>,
+}
+
+/// A nested machine: a state of a layer whose inside is a machine of its own.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NestedFile {
+    name: Spanned<String>,
+    entry: Spanned<String>,
+    #[serde(default, rename = "state")]
+    states: Vec<StateFile>,
+    #[serde(default, rename = "transition")]
+    transitions: Vec<TransitionFile>,
 }
 
 #[derive(Deserialize)]
@@ -125,7 +139,8 @@ struct LayerFile {
 #[serde(deny_unknown_fields)]
 struct StateFile {
     name: Spanned<String>,
-    motion: Spanned<ClipRef>,
+    motion: Option<Spanned<ClipRef>>,
+    machine: Option<Spanned<String>>,
     rate: Option<f64>,
     #[serde(rename = "loop")]
     loop_mode: Option<Spanned<String>>,
@@ -645,24 +660,29 @@ impl CharacterGraph {
                 ));
             }
             layers.push(spec_l);
+            let (flat_states, flat_transitions) = flatten(&b, lname, l, &spec.nested)?;
             // States.
             let mut states = Vec::new();
             let mut spans = Vec::new();
-            for s in &l.states {
-                let (sname, sspan) = words(&s.name);
+            for (flat_name, s) in &flat_states {
+                let (sname, sspan) = (flat_name.as_str(), s.name.span());
+                let motion_ref = s
+                    .motion
+                    .as_ref()
+                    .expect("flatten keeps states with a motion");
                 let at = |span: &Range<usize>, msg: String| {
                     b.err(span, format!("layer '{lname}' state '{sname}': {msg}"))
                 };
                 if states.iter().any(|o: &StateDef| o.name == sname) {
                     return Err(at(&sspan, "defined twice".into()));
                 }
-                let (motion, params) = match s.motion.get_ref() {
+                let (motion, params) = match motion_ref.get_ref() {
                     ClipRef::Name(n) if motions.contains_key(n) => {
                         let info = &motions[n];
                         (info.id, info.params.clone())
                     }
                     _ => (
-                        MotionId(b.clip(&s.motion).map_err(|e| ScriptError {
+                        MotionId(b.clip(motion_ref).map_err(|e| ScriptError {
                             message: format!(
                                 "layer '{lname}' state '{sname}': {} (nor a [[motion]])",
                                 e.message
@@ -721,16 +741,33 @@ impl CharacterGraph {
                         )
                     })
             };
-            let entry = find_state(&l.entry, "entry")?;
+            let entry_name = match l
+                .states
+                .iter()
+                .find(|s| s.name.get_ref() == l.entry.get_ref())
+            {
+                Some(s) if s.machine.is_some() => {
+                    let m = spec.nested.iter().find(|m| {
+                        Some(m.name.get_ref()) == s.machine.as_ref().map(|x| x.get_ref())
+                    });
+                    m.map_or(l.entry.clone(), |m| {
+                        Spanned::new(
+                            l.entry.span(),
+                            format!("{}/{}", l.entry.get_ref(), m.entry.get_ref()),
+                        )
+                    })
+                }
+                _ => l.entry.clone(),
+            };
+            let entry = find_state(&entry_name, "entry")?;
             let mut transitions = Vec::new();
             let mut tspans = Vec::new();
-            for t in &l.transitions {
-                let from = if t.from.get_ref() == "*" {
-                    None
-                } else {
-                    Some(find_state(&t.from, "from")?)
+            for (flat_from, flat_to, t) in &flat_transitions {
+                let from = match flat_from {
+                    None => None,
+                    Some(f) => Some(find_state(f, "from")?),
                 };
-                let to = find_state(&t.to, "to")?;
+                let to = find_state(flat_to, "to")?;
                 let label = format!(
                     "layer '{lname}' transition {} -> {}",
                     t.from.get_ref(),
@@ -820,4 +857,124 @@ impl CharacterGraph {
             def: Arc::new(def),
         })
     }
+}
+
+/// A transition after flattening: from (a state, `None` for any state), to, its spec.
+type FlatTransition<'a> = (Option<Spanned<String>>, Spanned<String>, &'a TransitionFile);
+
+/// A layer's states and transitions with nested machines flattened: a state `S` that is
+/// machine `M` becomes the states `S/X` for each state `X` of `M`; transitions into `S`
+/// enter `M`'s entry, transitions out of `S` leave from each `S/X`, `M`'s own any-state
+/// transitions apply within `M` only.
+fn flatten<'a>(
+    b: &Builder,
+    lname: &str,
+    l: &'a LayerFile,
+    nested: &'a [NestedFile],
+) -> Result<(Vec<(String, &'a StateFile)>, Vec<FlatTransition<'a>>), ScriptError> {
+    let mut states: Vec<(String, &StateFile)> = Vec::new();
+    // Outer name -> (entry, inner names).
+    let mut inside: HashMap<String, (String, Vec<String>)> = HashMap::new();
+    let mut transitions: Vec<FlatTransition> = Vec::new();
+    let spanned = |like: &Spanned<String>, text: String| Spanned::new(like.span(), text);
+    for s in &l.states {
+        let (sname, sspan) = words(&s.name);
+        match (&s.motion, &s.machine) {
+            (Some(_), None) => states.push((sname.to_string(), s)),
+            (None, Some(mname)) => {
+                let m = nested
+                    .iter()
+                    .find(|m| m.name.get_ref() == mname.get_ref())
+                    .ok_or_else(|| {
+                        b.err(
+                            &mname.span(),
+                            format!(
+                                "layer '{lname}' state '{sname}': no [[machine]] '{}'",
+                                mname.get_ref()
+                            ),
+                        )
+                    })?;
+                let mut names = Vec::new();
+                for st in &m.states {
+                    if st.motion.is_none() {
+                        return Err(b.err(
+                            &st.name.span(),
+                            format!(
+                                "machine '{}' state '{}': needs a `motion` (machines nest one level)",
+                                mname.get_ref(),
+                                st.name.get_ref()
+                            ),
+                        ));
+                    }
+                    let flat = format!("{sname}/{}", st.name.get_ref());
+                    states.push((flat.clone(), st));
+                    names.push(flat);
+                }
+                if !m
+                    .states
+                    .iter()
+                    .any(|st| st.name.get_ref() == m.entry.get_ref())
+                {
+                    return Err(b.err(
+                        &m.entry.span(),
+                        format!(
+                            "machine '{}': entry '{}' is not one of its states",
+                            mname.get_ref(),
+                            m.entry.get_ref()
+                        ),
+                    ));
+                }
+                for t in &m.transitions {
+                    let to = spanned(&t.to, format!("{sname}/{}", t.to.get_ref()));
+                    if t.from.get_ref() == "*" {
+                        for n in names.iter().filter(|n| **n != *to.get_ref()) {
+                            transitions.push((Some(spanned(&t.from, n.clone())), to.clone(), t));
+                        }
+                    } else {
+                        let from = spanned(&t.from, format!("{sname}/{}", t.from.get_ref()));
+                        transitions.push((Some(from), to, t));
+                    }
+                }
+                inside.insert(
+                    sname.to_string(),
+                    (format!("{sname}/{}", m.entry.get_ref()), names),
+                );
+            }
+            _ => {
+                return Err(b.err(
+                    &sspan,
+                    format!("layer '{lname}' state '{sname}': give either `motion` or `machine`"),
+                ))
+            }
+        }
+    }
+    for t in &l.transitions {
+        let to = match inside.get(t.to.get_ref()) {
+            Some((entry, _)) => spanned(&t.to, entry.clone()),
+            None => t.to.clone(),
+        };
+        if t.from.get_ref() == "*" {
+            transitions.push((None, to, t));
+        } else if let Some((_, names)) = inside.get(t.from.get_ref()) {
+            for n in names {
+                transitions.push((Some(spanned(&t.from, n.clone())), to.clone(), t));
+            }
+        } else {
+            transitions.push((Some(t.from.clone()), to, t));
+        }
+    }
+    let entry_ok = states.iter().any(|(n, _)| n == l.entry.get_ref())
+        || inside.contains_key(l.entry.get_ref());
+    if !entry_ok {
+        let names: Vec<&str> = l.states.iter().map(|s| s.name.get_ref().as_str()).collect();
+        return Err(b.err(
+            &l.entry.span(),
+            format!(
+                "layer '{lname}': entry '{}' is not a state (states: {})",
+                l.entry.get_ref(),
+                names.join(", ")
+            ),
+        ));
+    }
+    Ok((states, transitions))
 }
