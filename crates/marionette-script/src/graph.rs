@@ -862,6 +862,9 @@ impl CharacterGraph {
 /// A transition after flattening: from (a state, `None` for any state), to, its spec.
 type FlatTransition<'a> = (Option<Spanned<String>>, Spanned<String>, &'a TransitionFile);
 
+/// A layer's flattened states (name, spec) and transitions.
+type Flat<'a> = (Vec<(String, &'a StateFile)>, Vec<FlatTransition<'a>>);
+
 /// A layer's states and transitions with nested machines flattened: a state `S` that is
 /// machine `M` becomes the states `S/X` for each state `X` of `M`; transitions into `S`
 /// enter `M`'s entry, transitions out of `S` leave from each `S/X`, `M`'s own any-state
@@ -871,7 +874,7 @@ fn flatten<'a>(
     lname: &str,
     l: &'a LayerFile,
     nested: &'a [NestedFile],
-) -> Result<(Vec<(String, &'a StateFile)>, Vec<FlatTransition<'a>>), ScriptError> {
+) -> Result<Flat<'a>, ScriptError> {
     let mut states: Vec<(String, &StateFile)> = Vec::new();
     // Outer name -> (entry, inner names).
     let mut inside: HashMap<String, (String, Vec<String>)> = HashMap::new();
