@@ -329,16 +329,16 @@ impl GraphInstance {
 
     /// Fires every machine's ready transitions at `now`; whether any fired.
     fn fire_ready(&mut self, animator: &mut Animator, now: f64) -> bool {
-        let def = self.def.clone();
         let mut any = false;
-        for (mi, m) in def.machines().iter().enumerate() {
+        for mi in 0..self.machines.len() {
             loop {
                 if usize::from(self.machines[mi].fired) >= MAX_TRANSITIONS_PER_UPDATE {
                     break;
                 }
-                let n = animator.motion_cycles(m.layer);
+                let n = animator.motion_cycles(self.def.machines()[mi].layer);
                 let state = usize::from(self.machines[mi].state);
-                let chosen = def
+                let chosen = self
+                    .def
                     .candidates(mi, state)
                     .iter()
                     .copied()

@@ -118,6 +118,9 @@ impl Condition {
 
     /// Whether the condition holds for `values` (one per parameter; bools and triggers
     /// are 0 or 1).
+    ///
+    /// # Panics
+    /// If `values` has no entry for the parameter (a graph checks this when built).
     #[must_use]
     pub fn holds(&self, values: &[f32]) -> bool {
         let v = values[self.param().0 as usize];
