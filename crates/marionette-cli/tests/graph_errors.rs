@@ -278,3 +278,22 @@ fn inputs_out_of_order_or_of_the_wrong_type() {
         "{err}"
     );
 }
+
+#[test]
+fn a_time_past_what_a_run_plays_is_an_error_not_a_hang() {
+    let dir = std::env::temp_dir().join(format!("marionette-graph-far-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let g = dir.join("far.toml");
+    std::fs::write(&g, BASE).unwrap();
+    let robot = assets().join("gltf/RobotExpressive.glb");
+    let (code, _, err) = run(&[
+        "sample",
+        robot.to_str().unwrap(),
+        "--graph",
+        g.to_str().unwrap(),
+        "--time",
+        "1e12",
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("a graph run plays up to 2500000 s"), "{err}");
+}

@@ -9,6 +9,13 @@ use marionette_core::AnimatorError;
 use crate::graph::CharacterGraph;
 use crate::inputs::{InputValue, Inputs};
 
+/// Longest update a run makes, seconds: each update fires at most 64 transitions at their
+/// instants, so a machine that changes state many times a second still gets them all.
+const MAX_STEP_SECS: f64 = 0.25;
+
+/// Furthest a run plays, seconds (10 million updates at most).
+pub const MAX_RUN_SECS: f64 = 2.5e6;
+
 /// One character playing a graph under scripted inputs.
 pub struct GraphRun {
     graph: CharacterGraph,
@@ -20,8 +27,7 @@ pub struct GraphRun {
     pending: bool,
     /// Floats moving linearly: (parameter, from, to, start, end seconds).
     ramps: Vec<(ParamId, f32, f32, f64, f64)>,
-    /// Largest step of one update, seconds (frames of a game; the result does not depend
-    /// on it beyond the animator's own rounding).
+    /// Step of one update while floats ramp, seconds (frames of a game).
     max_step_secs: f64,
 }
 
@@ -99,8 +105,17 @@ impl GraphRun {
 
     fn step_to(&mut self, t: f64) {
         while self.animator.time_secs() < t {
-            self.apply_ramps(self.animator.time_secs());
-            let dt = (t - self.animator.time_secs()).min(self.max_step_secs);
+            let now = self.animator.time_secs();
+            self.apply_ramps(now);
+            // The graph fires transitions at their instants, so the step only matters
+            // while floats ramp (frames of `max_step_secs`, at most 1,024 per ramp) and
+            // is at most `MAX_STEP_SECS`.
+            let ramp_step = self
+                .ramps
+                .iter()
+                .map(|r| self.max_step_secs.max((r.4 - r.3) / 1024.0).min(r.4 - now))
+                .fold(f64::INFINITY, f64::min);
+            let dt = (t - now).min(ramp_step).min(MAX_STEP_SECS);
             let before = self.animator.time_secs();
             self.instance.update(&mut self.animator, dt);
             self.pending = false;
@@ -112,8 +127,10 @@ impl GraphRun {
 
     /// Moves to `secs` (finite): inputs at or before it are applied at their times.
     pub fn seek(&mut self, secs: f64) -> Result<(), String> {
-        if !secs.is_finite() {
-            return Err(format!("time {secs} is not finite"));
+        if !(secs.is_finite() && secs <= MAX_RUN_SECS) {
+            return Err(format!(
+                "time {secs} s: a graph run plays up to {MAX_RUN_SECS} s"
+            ));
         }
         if secs < self.time_secs() {
             let (a, g) = Self::fresh(&self.graph)?;
