@@ -360,9 +360,9 @@ impl GraphInstance {
         let m = &def.machines()[mi];
         let t = &m.transitions[ti];
         let to = &m.states[t.to];
-        // Checked when the graph was built; a refusal leaves the layer as it was.
-        let started = animator.transition(m.layer, to.motion, &to.play, &t.blend);
-        debug_assert!(started.is_ok(), "{started:?}");
+        // Checked when the graph was built (an animator of another rig or fewer layers
+        // refuses it, and the layer stays as it was).
+        let _ = animator.transition(m.layer, to.motion, &to.play, &t.blend);
         if let Some(w) = to.layer_weight {
             // Checked finite when the graph was built; the range by the layer's mode.
             let _ = animator.set_layer_weight(m.layer, w, t.blend.duration_secs);
