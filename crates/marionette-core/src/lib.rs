@@ -3,8 +3,9 @@
 //! The runtime core of marionette: skeletons, poses, clips and their sampling, the
 //! local-to-model job, skinning and morph targets, and the [`Animator`] a game ticks once
 //! per character per frame ([`animator`]: layers, transitions, inertialization, events,
-//! root motion; [`Crowd`] for many). It performs no I/O; importers (`marionette-gltf`, …)
-//! build its types and the CLI and renderers consume them.
+//! root motion; [`Crowd`] for many), and the character graphs that drive it with
+//! parameters ([`graph`]: a state machine per layer, 2D blend spaces). It performs no I/O;
+//! importers (`marionette-gltf`, …) build its types and the CLI and renderers consume them.
 //!
 //! ## Which path ships
 //! The animator, crowds and every command run the SIMD path ([`soa`], [`skin_simd`]). The
