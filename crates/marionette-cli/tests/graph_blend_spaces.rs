@@ -1,4 +1,4 @@
-//! Blend spaces from graph files: a freeform 2D space and a grid, at a point's parameter,
+//! Blend spaces from graph files: freeform and gradient-band 2D spaces and a grid, at a point's parameter,
 //! show that clip alone (phase-synced: the space's cycle is that clip's), as
 //! `sample --clip` does.
 
@@ -76,9 +76,12 @@ cells = ["Wave", "Idle", "Punch", "Yes", "Walking", "No"]"#;
 fn a_space_at_a_points_parameter_is_that_clip() {
     let robot = assets().join("gltf/RobotExpressive.glb");
     let robot = robot.to_str().unwrap();
+    let band = FREEFORM.replace("\"freeform\"", "\"band\"");
     for (name, motion, x, y, clip) in [
         ("freeform_walk", FREEFORM, 0.0, 1.0, "Walking"),
         ("freeform_punch", FREEFORM, 1.0, 0.0, "Punch"),
+        ("band_walk", &band, 0.0, 1.0, "Walking"),
+        ("band_wave", &band, -1.0, 0.0, "Wave"),
         ("grid_walk", GRID, 0.0, 1.0, "Walking"),
         ("grid_no", GRID, 1.0, 1.0, "No"),
     ] {

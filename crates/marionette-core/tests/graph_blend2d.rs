@@ -1,4 +1,4 @@
-//! 2D blend spaces: weights are non-negative, sum to 1, are exactly one point's at that
+//! 2D blend spaces (freeform, gradient band, grid): weights are non-negative, sum to 1, are exactly one point's at that
 //! point, and move continuously; a state machine's 2D state at a point's parameter shows
 //! that clip alone.
 
@@ -59,6 +59,17 @@ fn spaces() -> Vec<(String, BlendSpace2D)> {
             .unwrap(),
         ),
     ];
+    out.push((
+        "gradient-band star".to_string(),
+        BlendSpace2D::gradient_band(&[
+            (Vec2::new(0.0, 0.0), 0),
+            (Vec2::new(0.0, 1.5), 1),
+            (Vec2::new(0.0, 4.0), 2),
+            (Vec2::new(-1.5, 0.0), 3),
+            (Vec2::new(1.5, 0.0), 4),
+        ])
+        .unwrap(),
+    ));
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     for k in 0..20 {
         let n = 3 + k % 6;
@@ -66,6 +77,10 @@ fn spaces() -> Vec<(String, BlendSpace2D)> {
             .map(|i| (Vec2::new(rng.next() * 4.0 - 2.0, rng.next() * 4.0 - 2.0), i))
             .collect();
         out.push((format!("random {k}"), BlendSpace2D::freeform(&pts).unwrap()));
+        out.push((
+            format!("random band {k}"),
+            BlendSpace2D::gradient_band(&pts).unwrap(),
+        ));
     }
     out
 }

@@ -567,7 +567,7 @@ impl CharacterGraph {
                     let id = rig.add_blend_space_1d(name, &points).map_err(|e| bad(e.to_string()))?;
                     (id, params)
                 }
-                "freeform" => {
+                "freeform" | "band" => {
                     let params = two_params(m)?;
                     let mut points = Vec::new();
                     for p in &m.points {
@@ -576,7 +576,12 @@ impl CharacterGraph {
                         };
                         points.push((Vec2::new(*x, *y), b.clip(&p.clip)?));
                     }
-                    let space = BlendSpace2D::freeform(&points).map_err(|e| bad(e.to_string()))?;
+let space = if kind == "band" {
+                        BlendSpace2D::gradient_band(&points)
+                    } else {
+                        BlendSpace2D::freeform(&points)
+                    }
+                    .map_err(|e| bad(e.to_string()))?;
                     let id = rig.add_blend_space_2d(name, space).map_err(|e| bad(e.to_string()))?;
                     (id, params)
                 }
@@ -600,7 +605,7 @@ impl CharacterGraph {
                 other => {
                     return Err(b.err(
                         &m.kind.span(),
-                        format!("motion '{name}': kind '{other}' (expected blend, space1d, freeform, grid or morph)"),
+                        format!("motion '{name}': kind '{other}' (expected blend, space1d, freeform, band, grid or morph)"),
                     ))
                 }
             };

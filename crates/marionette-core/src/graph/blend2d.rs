@@ -7,6 +7,10 @@
 //!   the barycentric coordinates; outside the hull the parameter is moved to the nearest
 //!   point of the hull and weighted linearly on that edge, so the weights are continuous
 //!   everywhere. Collinear points interpolate along their line.
+//! * **Gradient band** ([`BlendSpace2D::gradient_band`], Johansen's cartesian form):
+//!   each point's influence is `hᵢ(p) = minⱼ clamp(1 − (p − pᵢ)·(pⱼ − pᵢ) / |pⱼ − pᵢ|², 0, 1)`,
+//!   normalized; smoother than triangles on sparse sets, no hull to leave. The nearest
+//!   point's `h` is always positive, so the sum never vanishes.
 //! * **Grid** ([`BlendSpace2D::grid`]): one clip per cell corner of a cartesian grid,
 //!   bilinear weights, the parameter clamped to the grid.
 //!
@@ -36,6 +40,8 @@ enum Layout {
     },
     /// `xs.len() × ys.len()` points, row-major (`index = iy · nx + ix`).
     Grid { xs: Vec<f32>, ys: Vec<f32> },
+    /// Gradient bands (no structure beyond the points).
+    Band,
 }
 
 /// Clips on a 2D parameter plane (see the module docs). At most [`MAX_MEMBERS`] points.
@@ -213,6 +219,16 @@ impl BlendSpace2D {
         })
     }
 
+    /// A gradient-band space over `(parameter, clip)` points (distinct, finite; 1 to
+    /// [`MAX_MEMBERS`]).
+    pub fn gradient_band(points: &[(Vec2, usize)]) -> Result<BlendSpace2D, GraphError> {
+        Self::check_points(points)?;
+        Ok(BlendSpace2D {
+            points: points.to_vec(),
+            layout: Layout::Band,
+        })
+    }
+
     /// A cartesian grid: `xs` and `ys` strictly increasing and finite, `clips` row-major
     /// (`clips[iy · xs.len() + ix]` at `(xs[ix], ys[iy])`), at most [`MAX_MEMBERS`] cells.
     pub fn grid(xs: &[f32], ys: &[f32], clips: &[usize]) -> Result<BlendSpace2D, GraphError> {
@@ -287,6 +303,30 @@ impl BlendSpace2D {
                 let at = |i: u8| (pts(i) - *origin).dot(*dir);
                 let x = (parameter - *origin).dot(*dir);
                 line_weights(order, at, x, out);
+            }
+            Layout::Band => {
+                let mut sum = 0.0;
+                for (i, &(pi, _)) in self.points.iter().enumerate() {
+                    let mut h = 1.0f32;
+                    for (j, &(pj, _)) in self.points.iter().enumerate() {
+                        if i != j {
+                            let d = pj - pi;
+                            h = h.min(
+                                (1.0 - (parameter - pi).dot(d) / d.length_squared())
+                                    .clamp(0.0, 1.0),
+                            );
+                        }
+                    }
+                    out[i] = h;
+                    sum += h;
+                }
+                if sum > 0.0 {
+                    for w in out.iter_mut() {
+                        *w /= sum;
+                    }
+                } else {
+                    out[0] = 1.0;
+                }
             }
             Layout::Grid { xs, ys } => {
                 let (ix, fx) = axis_cell(xs, parameter.x);
