@@ -15,6 +15,7 @@ mod sprite_cmd;
 mod sprite_render;
 mod stats;
 mod timeline;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -61,6 +62,8 @@ enum Command {
     BakeSprites(bake_sprites::BakeSpritesArgs),
     /// Time the runtime's stages (sampling, blending, local-to-model, skinning, crowds) on a file.
     Bench(bench::BenchArgs),
+    /// Serve a local web page that plays the file through the animator (see docs/VIEWER.md).
+    View(view::ViewArgs),
 }
 
 /// Headless, Mesa's Vulkan loader probes Wayland, and libwayland prints
@@ -113,6 +116,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => bench::run(&args),
         Command::Compress(args) => compress::run(&args),
         Command::Events(args) => events::run(&args),
+        Command::View(args) => view::run(&args, load::asset_root()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -16,6 +16,7 @@
 mod accessor;
 mod container;
 mod error;
+pub mod external;
 mod import;
 pub mod material;
 

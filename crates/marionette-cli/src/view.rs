@@ -1,0 +1,70 @@
+//! `marionette view FILE`: serves a local web page that plays the file through the
+//! animator (the server and the page are `marionette-view`).
+
+use clap::Args;
+use marionette_view::{EventSpec, ViewOptions};
+use std::io::Write;
+use std::net::IpAddr;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct ViewArgs {
+    /// The asset: .gltf, .glb, .bvh or .mcc.
+    pub file: PathBuf,
+    /// Port to listen on (0: any free port; the URL printed names it).
+    #[arg(long, default_value_t = 8080)]
+    pub port: u16,
+    /// Address to listen on (default 127.0.0.1; any other address, e.g. 0.0.0.0, exposes
+    /// the page to the network).
+    #[arg(long, value_name = "ADDR")]
+    pub bind: Option<IpAddr>,
+    /// Open the page in the default browser.
+    #[arg(long)]
+    pub open: bool,
+    /// An event on every clip as NAME@SECONDS (clip-local time; repeatable), shown as a
+    /// timeline marker and logged when it fires.
+    #[arg(long = "event", value_name = "NAME@SECONDS")]
+    pub events: Vec<String>,
+}
+
+pub fn run(args: &ViewArgs, asset_root: Option<&std::path::Path>) -> Result<(), String> {
+    crate::load::check_input(&args.file, &[])?;
+    let events = args
+        .events
+        .iter()
+        .map(|s| s.parse::<EventSpec>())
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut options = ViewOptions::new(args.file.clone());
+    options.port = args.port;
+    if let Some(bind) = args.bind {
+        options.bind = bind;
+    }
+    options.asset_root = asset_root.map(std::path::Path::to_path_buf);
+    options.events = events;
+    let open = args.open;
+    marionette_view::run(&options, |url, error| {
+        if let Some(e) = error {
+            eprintln!("error: {e} (the page shows it)");
+        }
+        println!("marionette view: {url}");
+        let _ = std::io::stdout().flush();
+        if open {
+            open_browser(url);
+        }
+    })
+    .map_err(|e| e.to_string())
+}
+
+/// Best effort: the platform's opener; failure only prints a line.
+fn open_browser(url: &str) {
+    let opener = if cfg!(target_os = "macos") {
+        "open"
+    } else if cfg!(windows) {
+        "explorer"
+    } else {
+        "xdg-open"
+    };
+    if let Err(e) = std::process::Command::new(opener).arg(url).spawn() {
+        eprintln!("could not start {opener} ({e}); open {url} yourself");
+    }
+}
