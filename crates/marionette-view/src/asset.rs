@@ -398,7 +398,10 @@ impl ViewAsset {
                 };
                 let normals = match &prim.normals {
                     Some(v) if v.len() == n => v.clone(),
-                    _ => compute_normals(&prim.positions, &tris),
+                    _ => {
+                        warnings.push(format!("{label}: no normals, computed from the triangles"));
+                        compute_normals(&prim.positions, &tris)
+                    }
                 };
                 let material = materials.map(|m| m.get(inst.mesh, pi)).unwrap_or_default();
                 let mut draw = DrawInfo {

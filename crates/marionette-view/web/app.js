@@ -28,6 +28,8 @@ const state = {
   rootPath: [],
   lastError: null,
   framed: 0,
+  generation: 0,
+  sentGeneration: 0,
 };
 window.marionetteView = state;
 
@@ -109,6 +111,7 @@ function onPose(buf) {
     palettes: f.subarray(0, p * 16),
     weights: f.subarray(p * 16, p * 16 + w),
     model: f.subarray(p * 16 + w, p * 16 + w + j * 16),
+    generation: state.sentGeneration,
   };
   state.posesReceived++;
   if ($('root-on').checked) {
@@ -128,14 +131,20 @@ function requestPose() {
   if (state.inFlight || !state.configured && state.desc.clips.length) return;
   state.inFlight = true;
   state.lastSent = state.t;
+  state.sentGeneration = state.generation;
   send({ op: 'pose', t: state.t });
+}
+
+// Whether the pose shown is for the current time and configuration.
+function poseCurrent() {
+  return state.pose && state.pose.t === state.t && state.pose.generation === state.generation;
 }
 
 // Resolves once a pose for the current time has arrived.
 function poseSettled() {
   return new Promise((resolve) => {
     const check = () => {
-      if (state.pose && state.pose.t === state.t && !state.inFlight) resolve();
+      if (poseCurrent() && !state.inFlight) resolve();
       else waiting.push(check);
     };
     check();
@@ -148,7 +157,10 @@ state.settled = poseSettled;
 function configure() {
   if (!state.desc.clips.length) return;
   state.configured = false;
+  state.generation++;
   state.rootPath = [];
+  state.fired = [];
+  $('events-log').textContent = '';
   const config = {
     op: 'configure',
     clip: +$('clip').value,
@@ -323,7 +335,7 @@ function tick(nowMs) {
     setTime(state.t + dt);
   }
   lastFrameMs = nowMs;
-  if (!state.pose || state.pose.t !== state.t) requestPose();
+  if (!poseCurrent()) requestPose();
   if (state.pose) {
     renderer.modelMatrices = state.pose.model;
     renderer.setPose(state.pose.palettes, displayedWeights());

@@ -1,0 +1,445 @@
+//! `marionette view` end to end in headless Chromium (Debian's `chromium`, driven by
+//! `playwright-core` from `tools/browser-tests/`): the page is loaded from a `marionette
+//! view` started on a free port and checked against what the other commands print.
+//!
+//! - Fox.glb: pick Run, play, pause, scrub to 0.5 s, frame the model: the canvas's
+//!   silhouette matches `marionette render` at the same time and camera (IoU ≥ 0.95); the
+//!   events fired while playing are exactly those `marionette events` lists for the span
+//!   played, the timeline marker sits at the event's global time, and the clip-time /
+//!   frame readout shows the clip's time and `info`'s frame count and rate.
+//! - The blend slider (Walk + Run at 0.3, phase sync) gives the joint matrices of `sample
+//!   --blend Run:0.3 --sync phase`, and a cross-fade those of `sample --timeline` with the
+//!   same fade (within 1e-5 of the model's size); both differ from plain Walk.
+//! - A file the importer refuses shows the importer's one-line error on the page.
+//! - A BVH (no meshes) is drawn as its bones.
+//!
+//! Without chromium, node or `npm ci` in `tools/browser-tests/` the tests print why and
+//! pass, unless `CI=true` (then they fail). The silhouette comparison also needs a GPU
+//! adapter for `render` (CI: lavapipe), as `tests/render.rs`.
+
+mod common;
+
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+/// `render`'s background in sRGB bytes is about (39, 44, 53); a pixel is part of the
+/// silhouette when a channel differs from the corner pixel by more than this.
+const SILHOUETTE_THRESHOLD: i32 = 24;
+/// Joint matrices of the page and of `sample` (the same animator, through f32 frames).
+const POSE_TOLERANCE: f64 = 1e-5;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn tools() -> PathBuf {
+    repo().join("tools/browser-tests")
+}
+
+/// `Err(reason)` when the browser tests cannot run here.
+fn browser_ready() -> Result<(), String> {
+    let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
+    if !Path::new(&chromium).exists() {
+        return Err(format!("{chromium} not found (apt-get install chromium)"));
+    }
+    if Command::new("node").arg("--version").output().is_err() {
+        return Err("node not found".into());
+    }
+    if !tools().join("node_modules/playwright-core").is_dir() {
+        return Err("playwright-core not installed (npm ci in tools/browser-tests)".into());
+    }
+    Ok(())
+}
+
+/// Whether to run; prints the reason and returns false when skipping (never in CI).
+fn should_run(test: &str) -> bool {
+    match browser_ready() {
+        Ok(()) => true,
+        Err(reason) if std::env::var("CI").as_deref() != Ok("true") => {
+            eprintln!("{test}: skipped: {reason}");
+            false
+        }
+        Err(reason) => panic!("{test}: CI=true but {reason}"),
+    }
+}
+
+/// A running `marionette view`, killed on drop.
+struct Server {
+    child: Child,
+    url: String,
+    stderr: String,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn start_view(args: &[&str]) -> Server {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_marionette"))
+        .arg("view")
+        .args(args)
+        .args(["--port", "0"])
+        .current_dir(repo())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start marionette view");
+    let stdout = child.stdout.take().unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let (etx, erx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut first = String::new();
+        let _ = BufReader::new(stderr).read_line(&mut first);
+        let _ = etx.send(first);
+    });
+    let line = rx
+        .recv_timeout(Duration::from_secs(60))
+        .expect("marionette view printed no URL within 60 s");
+    let url = line
+        .strip_prefix("marionette view: ")
+        .unwrap_or_else(|| panic!("unexpected first line: {line}"))
+        .to_string();
+    assert!(
+        url.starts_with("http://127.0.0.1:"),
+        "not on loopback: {url}"
+    );
+    let stderr = erx
+        .recv_timeout(Duration::from_millis(300))
+        .unwrap_or_default();
+    Server { child, url, stderr }
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("view-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs `view.mjs` against `url`; its JSON result.
+fn drive(url: &str, out: &Path, scenario: &str) -> Value {
+    let output = Command::new("timeout")
+        .args(["300", "node"])
+        .arg(tools().join("view.mjs"))
+        .args([url, &out.display().to_string(), scenario])
+        .output()
+        .expect("run node");
+    let text = String::from_utf8_lossy(&output.stdout);
+    let last = text.lines().last().unwrap_or_default();
+    let v: Value = serde_json::from_str(last).unwrap_or_else(|e| {
+        panic!(
+            "view.mjs printed no JSON ({e}): {text}\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        )
+    });
+    assert!(
+        v["failure"].is_null(),
+        "page script failed: {}",
+        v["failure"]
+    );
+    v
+}
+
+fn cli_json(args: &[&str]) -> Value {
+    let (code, out, err) = common::run(args);
+    assert_eq!(code, 0, "marionette {args:?}: {err}");
+    serde_json::from_str(&out).unwrap()
+}
+
+fn read_rgb(path: &Path) -> (usize, usize, Vec<u8>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    let (w, h) = (info.width as usize, info.height as usize);
+    let mut rgb = Vec::with_capacity(w * h * 3);
+    for px in buf[..w * h * channels].chunks(channels) {
+        rgb.extend_from_slice(&px[..3]);
+    }
+    (w, h, rgb)
+}
+
+fn silhouette(path: &Path) -> (usize, usize, Vec<bool>) {
+    let (w, h, rgb) = read_rgb(path);
+    let bg = [rgb[0], rgb[1], rgb[2]];
+    let mask = rgb
+        .chunks(3)
+        .map(|p| (0..3).any(|c| (i32::from(p[c]) - i32::from(bg[c])).abs() > SILHOUETTE_THRESHOLD))
+        .collect();
+    (w, h, mask)
+}
+
+fn iou(a: &[bool], b: &[bool]) -> f64 {
+    let inter = a.iter().zip(b).filter(|(x, y)| **x && **y).count();
+    let union = a.iter().zip(b).filter(|(x, y)| **x || **y).count();
+    inter as f64 / union.max(1) as f64
+}
+
+/// Largest difference between the page's joint matrices (by joint name) and a `sample`
+/// output's node world matrices, over the model's largest translation.
+fn pose_error(page: &Value, sample: &Value) -> f64 {
+    let names: Vec<&str> = page["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap())
+        .collect();
+    let model: Vec<f64> = page["model"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let mut worst = 0.0f64;
+    let mut scale = 1.0f64;
+    let mut compared = 0;
+    for node in sample["samples"][0]["nodes"].as_array().unwrap() {
+        let Some(name) = node["name"].as_str() else {
+            continue;
+        };
+        let Some(j) = names.iter().position(|n| *n == name) else {
+            continue;
+        };
+        let world = node["world"].as_array().unwrap();
+        for (k, w) in world.iter().enumerate() {
+            let w = w.as_f64().unwrap();
+            worst = worst.max((model[j * 16 + k] - w).abs());
+            if k >= 12 {
+                scale = scale.max(w.abs());
+            }
+        }
+        compared += 1;
+    }
+    assert!(compared > 20, "only {compared} joints compared");
+    worst / scale
+}
+
+#[test]
+fn fox_in_chromium_plays_scrubs_and_matches_render_sample_and_events() {
+    if !should_run("fox_in_chromium") {
+        return;
+    }
+    let out = scratch("fox");
+    let server = start_view(&["assets/gltf/Fox.glb", "--event", "step@0.2"]);
+    let page = drive(&server.url, &out, "fox");
+
+    // Played (Run, repeat, rate 1) then paused: the events fired are `events` over the span.
+    let played = &page["played"];
+    let t_end = played["t"].as_f64().unwrap();
+    assert!(t_end > 1.5, "played to {t_end} s");
+    let fox = common::assets().join("gltf/Fox.glb").display().to_string();
+    let listed = cli_json(&[
+        "events",
+        &fox,
+        "--clip",
+        "Run",
+        "--event",
+        "step@0.2",
+        "--from",
+        "0",
+        "--to",
+        &t_end.to_string(),
+        "--loop",
+        "repeat",
+        "--json",
+    ]);
+    let expected = listed["events"].as_array().unwrap();
+    let fired = played["fired"].as_array().unwrap();
+    assert_eq!(
+        fired.len(),
+        expected.len(),
+        "fired {fired:?}, events lists {expected:?}"
+    );
+    assert!(fired.len() >= 2, "two passes of Run in {t_end} s");
+    for (f, e) in fired.iter().zip(expected) {
+        assert_eq!(f["name"], e["name"]);
+        assert_eq!(f["pass"], e["pass"]);
+        let (a, b) = (
+            f["global_time"].as_f64().unwrap(),
+            e["global_time"].as_f64().unwrap(),
+        );
+        assert!(
+            (a - b).abs() < 1e-9,
+            "event at {a} s on the page, {b} s from events"
+        );
+    }
+
+    // Scrubbed to 0.5 s: the readout and the marker.
+    let scrubbed = &page["scrubbed"];
+    assert_eq!(scrubbed["t"].as_f64(), Some(0.5));
+    assert!((scrubbed["local"].as_f64().unwrap() - 0.5).abs() < 1e-6);
+    let readout = scrubbed["readout"].as_str().unwrap();
+    assert!(readout.contains("t 0.500 s · clip 0.500 s"), "{readout}");
+    let markers = scrubbed["markers"].as_array().unwrap();
+    assert_eq!(markers.len(), 1, "{markers:?}");
+    assert_eq!(markers[0]["name"], "step");
+    let first = cli_json(&[
+        "events", &fox, "--clip", "Run", "--event", "step@0.2", "--from", "0", "--to", "1.1",
+        "--json",
+    ]);
+    let marker_t = markers[0]["global_time"].as_f64().unwrap();
+    let listed_t = first["events"][0]["global_time"].as_f64().unwrap();
+    assert!(
+        (marker_t - listed_t).abs() < 1e-9,
+        "marker {marker_t} s, events {listed_t} s"
+    );
+
+    // The frame counter: Walk's key grid as `info` reports it.
+    let info = cli_json(&["info", &fox, "--json"]);
+    let walk = info["clips"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "Walk")
+        .expect("Walk in info");
+    let blend = &page["blend"];
+    let frames_text = format!(
+        "/ {} ({} Hz)",
+        walk["frames"].as_u64().unwrap(),
+        walk["frame_rate_hz"].as_f64().unwrap()
+    );
+    let readout = blend["readout"].as_str().unwrap();
+    assert!(
+        readout.contains(&frames_text),
+        "{readout} lacks {frames_text}"
+    );
+    let local = blend["local"].as_f64().unwrap();
+    let frame: f64 = blend["frameNumber"].as_str().unwrap().parse().unwrap();
+    assert_eq!(
+        frame,
+        (local * walk["frame_rate_hz"].as_f64().unwrap()).round()
+    );
+
+    // Blend slider and cross-fade: the poses `sample` computes.
+    let blended = cli_json(&[
+        "sample", &fox, "--clip", "Walk", "--blend", "Run:0.3", "--sync", "phase", "--loop",
+        "repeat", "--time", "0.5", "--json",
+    ]);
+    let e = pose_error(blend, &blended);
+    eprintln!("blend: page vs sample --blend, relative {e:.2e}");
+    assert!(e < POSE_TOLERANCE, "blend pose differs by {e}");
+    let walk_only = cli_json(&[
+        "sample", &fox, "--clip", "Walk", "--loop", "repeat", "--time", "0.5", "--json",
+    ]);
+    assert!(
+        pose_error(blend, &walk_only) > 1e-3,
+        "the blend did not change the pose"
+    );
+    let timeline = out.join("fade.toml");
+    std::fs::write(
+        &timeline,
+        "[[entry]]\nclip = \"Walk\"\nstart = 0.0\nloop = \"repeat\"\n\n\
+         [[entry]]\nclip = \"Run\"\nstart = 0.4\nloop = \"repeat\"\nfade = { duration = 0.3 }\n",
+    )
+    .unwrap();
+    let faded = cli_json(&[
+        "sample",
+        &fox,
+        "--timeline",
+        &timeline.display().to_string(),
+        "--time",
+        "0.5",
+        "--json",
+    ]);
+    let fade = &page["fade"];
+    let progress = fade["progress"].as_f64().unwrap();
+    assert!(
+        (progress - 1.0 / 3.0).abs() < 1e-5,
+        "fade progress {progress}"
+    );
+    let e = pose_error(fade, &faded);
+    eprintln!("cross-fade: page vs sample --timeline, relative {e:.2e}");
+    assert!(e < POSE_TOLERANCE, "cross-fade pose differs by {e}");
+    assert!(
+        pose_error(fade, &walk_only) > 1e-3,
+        "the fade did not change the pose"
+    );
+
+    // The silhouette against `render` at the same time (Run at 0.5 s: the clip started
+    // 0.5 s before global 0) and camera (yaw 30°, pitch 15°, framed on that pose).
+    let render_png = out.join("render_run_0.5.png");
+    let (code, _, err) = common::run(&[
+        "render",
+        &fox,
+        "--clip",
+        "Run",
+        "--start",
+        "-0.5",
+        "--seconds",
+        "0",
+        "--no-grid",
+        "--size",
+        "640x480",
+        "--out",
+        &render_png.display().to_string(),
+    ]);
+    if code != 0 && std::env::var_os("WGPU_BACKEND").is_none() {
+        eprintln!("silhouette comparison skipped: render failed ({err})");
+        return;
+    }
+    assert_eq!(code, 0, "render: {err}");
+    let (w, h, rendered) = silhouette(&render_png);
+    let (pw, ph, shown) = silhouette(&out.join("view_run_0.5.png"));
+    assert_eq!((pw, ph), (w, h), "canvas size");
+    let covered = shown.iter().filter(|&&b| b).count();
+    assert!(covered > w * h / 50, "the page drew {covered} pixels");
+    let score = iou(&rendered, &shown);
+    eprintln!("silhouette IoU page vs render: {score:.4} ({covered} pixels)");
+    assert!(score >= 0.95, "silhouette IoU {score}");
+    drop(server);
+}
+
+#[test]
+fn a_file_the_importer_refuses_shows_its_one_line_error_on_the_page() {
+    if !should_run("bad_asset") {
+        return;
+    }
+    let out = scratch("bad");
+    let bad = out.join("broken.glb");
+    std::fs::write(&bad, b"glTF\x02\x00\x00\x00\xff\xff\xff\x7f").unwrap();
+    let (code, _, err) = common::run(&["info", &bad.display().to_string()]);
+    assert_ne!(code, 0);
+    let expected = err.trim().strip_prefix("error: ").unwrap().to_string();
+    let server = start_view(&[&bad.display().to_string()]);
+    assert!(
+        server.stderr.contains(&expected),
+        "server said: {}",
+        server.stderr
+    );
+    let page = drive(&server.url, &out, "error");
+    let banner = page["final"]["errorBanner"].as_str().unwrap_or_default();
+    assert_eq!(banner, expected);
+    assert!(!banner.contains('\n'));
+}
+
+#[test]
+fn a_bvh_is_drawn_as_its_bones() {
+    if !should_run("bvh_bones") {
+        return;
+    }
+    let out = scratch("bvh");
+    let server = start_view(&["assets/bvh/131_03.bvh"]);
+    let page = drive(&server.url, &out, "skeleton");
+    assert!(
+        page["final"]["error"].is_null(),
+        "{}",
+        page["final"]["error"]
+    );
+    let (w, h, mask) = silhouette(&out.join("view_skeleton.png"));
+    let drawn = mask.iter().filter(|&&b| b).count();
+    eprintln!("bones cover {drawn} of {} pixels", w * h);
+    assert!(drawn > 500, "only {drawn} pixels of bones");
+}
