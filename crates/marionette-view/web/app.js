@@ -115,10 +115,12 @@ function onPose(buf) {
   };
   state.posesReceived++;
   if ($('root-on').checked) {
-    const r = state.pose.root;
+    // The path: the root joint (with the accumulated motion applied) on the ground.
+    const r = jointPosition(rootWorld(), +$('root-joint').value);
+    r[1] = state.bounds ? state.bounds.min[1] : 0;
     const last = state.rootPath[state.rootPath.length - 1];
     if (!last || Math.hypot(last[0] - r[0], last[1] - r[1], last[2] - r[2]) > 1e-6) {
-      state.rootPath.push([r[0], r[1], r[2]]);
+      state.rootPath.push(r);
       if (state.rootPath.length > MAX_PATH_POINTS) state.rootPath.shift();
     }
   }
@@ -202,7 +204,8 @@ function updateReadout() {
   const rate = clipFrameRate();
   const frame = pose.local * rate;
   const total = clip.frames != null ? clip.frames : Math.round(clip.duration_secs * rate);
-  $('readout').textContent = `t ${pose.t.toFixed(3)} s · clip ${pose.local.toFixed(3)} s · frame ${frame.toFixed(2)} / ${total} (${rate} Hz)`;
+  const grid = clip.frame_rate_hz ? `${rate} Hz` : `${rate} Hz, keys off a frame grid`;
+  $('readout').textContent = `t ${pose.t.toFixed(3)} s · clip ${pose.local.toFixed(3)} s · frame ${frame.toFixed(2)} / ${total} (${grid})`;
   if (document.activeElement !== $('frame-number')) $('frame-number').value = String(Math.round(frame));
   $('fade-readout').textContent = pose.progress >= 0 ? `cross-fade ${(pose.progress * 100).toFixed(0)} %` : '';
 }
@@ -341,7 +344,10 @@ function tick(nowMs) {
     renderer.setPose(state.pose.palettes, displayedWeights());
     const world = rootWorld();
     const o = overlay(world);
-    viewProj = renderer.draw(state.camera, world, o.lines, o.onTop, o.points);
+    // With root motion the camera follows the character (its framed target moves with it).
+    const t = state.camera.target;
+    const target = [0, 1, 2].map((r) => world[r] * t[0] + world[4 + r] * t[1] + world[8 + r] * t[2] + world[12 + r]);
+    viewProj = renderer.draw({ ...state.camera, target }, world, o.lines, o.onTop, o.points);
   }
   fpsFrames++;
   if (nowMs - fpsStart > 1000) {
