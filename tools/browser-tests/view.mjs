@@ -4,6 +4,8 @@
 //             then blend and cross-fade checks; prints readouts, markers, fired events.
 //   error:    loads the page and reports the error banner.
 //   skeleton: a model without meshes (BVH / .mcc): screenshot of the bones.
+//   compare:  `view SOURCE --compare X.mcc`: plays, pauses, reports the error curve and
+//             the per-joint errors.
 import { chromium } from 'playwright-core';
 import { mkdtempSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
@@ -73,6 +75,27 @@ try {
   const configured = () => page.waitForFunction(() => window.marionetteView.configured);
   if (scenario === 'error') {
     result.final = await view();
+  } else if (scenario === 'compare') {
+    await page.click('#play');
+    await page.waitForFunction(() => window.marionetteView.t > 0.8, null, { timeout: 30000 });
+    await page.click('#play');
+    await settle();
+    result.final = await view();
+    result.compare = await page.evaluate(() => {
+      const s = window.marionetteView;
+      const c = document.getElementById('error-curve');
+      const px = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+      let lit = 0;
+      for (let i = 3; i < px.length; i += 4) if (px[i] > 0) lit++;
+      return {
+        desc: s.desc.compare,
+        errors: s.pose.compareErrors ? Array.from(s.pose.compareErrors) : null,
+        compareModel: s.pose.compareModel ? Array.from(s.pose.compareModel) : null,
+        curvePixels: lit,
+        readout: document.getElementById('compare-readout').textContent,
+      };
+    });
+    await page.screenshot({ path: join(outDir, 'view_compare.png') });
   } else if (scenario === 'skeleton') {
     await setTime(0.5);
     await frame();

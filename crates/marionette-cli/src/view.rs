@@ -25,6 +25,10 @@ pub struct ViewArgs {
     /// timeline marker and logged when it fires.
     #[arg(long = "event", value_name = "NAME@SECONDS")]
     pub events: Vec<String>,
+    /// A .mcc compressed from one of FILE's clips: drawn over it, with the per-joint error
+    /// (ACL's metric, cm) as colour and the error curve over the clip.
+    #[arg(long, value_name = "X.mcc")]
+    pub compare: Option<PathBuf>,
 }
 
 pub fn run(args: &ViewArgs, asset_root: Option<&std::path::Path>) -> Result<(), String> {
@@ -41,6 +45,10 @@ pub fn run(args: &ViewArgs, asset_root: Option<&std::path::Path>) -> Result<(), 
     }
     options.asset_root = asset_root.map(std::path::Path::to_path_buf);
     options.events = events;
+    if let Some(mcc) = &args.compare {
+        crate::load::check_input(mcc, &[])?;
+        options.compare = Some(mcc.clone());
+    }
     let open = args.open;
     marionette_view::run(&options, |url, error| {
         if let Some(e) = error {

@@ -12,6 +12,10 @@
 //!   same fade (within 1e-5 of the model's size); both differ from plain Walk.
 //! - A file the importer refuses shows the importer's one-line error on the page.
 //! - A BVH (no meshes) is drawn as its bones.
+//! - `--compare X.mcc` (Fox Walk compressed with a 0.5 cm bound): the error curve is drawn,
+//!   its peak lies between half the compressor's recorded maximum and that maximum (+2 %),
+//!   the paused pose's joint errors are within the bound, and the compressed skeleton
+//!   is `sample` of the `.mcc` at the same time.
 //!
 //! Without chromium, node or `npm ci` in `tools/browser-tests/` the tests print why and
 //! pass, unless `CI=true` (then they fail). The silhouette comparison also needs a GPU
@@ -442,4 +446,89 @@ fn a_bvh_is_drawn_as_its_bones() {
     let drawn = mask.iter().filter(|&&b| b).count();
     eprintln!("bones cover {drawn} of {} pixels", w * h);
     assert!(drawn > 500, "only {drawn} pixels of bones");
+}
+
+#[test]
+fn a_compressed_clip_is_compared_with_its_source_and_its_error_curve_drawn() {
+    if !should_run("compare") {
+        return;
+    }
+    let out = scratch("compare");
+    let mcc = out.join("walk.mcc");
+    let fox = common::assets().join("gltf/Fox.glb").display().to_string();
+    let (code, _, err) = common::run(&[
+        "compress",
+        &fox,
+        "--clip",
+        "Walk",
+        "--error",
+        "0.5",
+        "--out",
+        &mcc.display().to_string(),
+    ]);
+    assert_eq!(code, 0, "compress: {err}");
+    let (_, info, _) = common::run(&["info", &mcc.display().to_string()]);
+    let recorded: f64 = info
+        .split("measured max ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no measured max in {info}"));
+    let server = start_view(&[
+        "assets/gltf/Fox.glb",
+        "--compare",
+        &mcc.display().to_string(),
+    ]);
+    let page = drive(&server.url, &out, "compare");
+    let cmp = &page["compare"];
+    let curve: Vec<f64> = cmp["desc"]["curve_max_cm"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let peak = curve.iter().copied().fold(0.0, f64::max);
+    eprintln!(
+        "error curve: {} points, peak {peak:.5} cm, recorded {recorded:.5} cm",
+        curve.len()
+    );
+    assert!(curve.len() >= 64);
+    assert!(
+        peak > 0.5 * recorded && peak <= recorded * 1.02,
+        "peak {peak} cm vs {recorded} cm"
+    );
+    assert!(
+        cmp["curvePixels"].as_u64().unwrap() > 300,
+        "the curve is not drawn"
+    );
+    let errors: Vec<f64> = cmp["errors"]
+        .as_array()
+        .expect("joint errors while the compared clip plays")
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(errors.len(), 26);
+    assert!(
+        errors.iter().all(|&e| (0.0..=0.5 * 1.001).contains(&e)),
+        "{errors:?}"
+    );
+    assert!(errors.iter().any(|&e| e > 0.0));
+    // The compressed skeleton is `sample` of the .mcc at the same time.
+    let t = page["final"]["t"].as_f64().unwrap();
+    let sampled = cli_json(&[
+        "sample",
+        &mcc.display().to_string(),
+        "--clip",
+        "0",
+        "--loop",
+        "repeat",
+        "--time",
+        &t.to_string(),
+        "--json",
+    ]);
+    let mut as_page = page["final"].clone();
+    as_page["model"] = cmp["compareModel"].clone();
+    let e = pose_error(&as_page, &sampled);
+    eprintln!("compressed skeleton vs sample of the .mcc at {t} s: relative {e:.2e}");
+    assert!(e < POSE_TOLERANCE, "compressed pose differs by {e}");
 }

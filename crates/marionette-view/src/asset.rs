@@ -2,6 +2,7 @@
 //! animator), a description for the page, and the geometry laid out for the vertex shader.
 
 use crate::files::FileSet;
+use marionette_core::compress::{CompressedAsset, CompressionSettings, ErrorEvaluator};
 use marionette_core::{ClipEvent, Model, NO_PARENT};
 use marionette_gltf::Materials;
 use marionette_render::geometry::{compute_normals, triangle_list};
@@ -159,6 +160,8 @@ pub struct Description {
     pub geometry_bytes: usize,
     /// Files `/files/` serves (URL-relative names).
     pub files: Vec<String>,
+    /// The `--compare` clip, if any.
+    pub compare: Option<CompareInfo>,
 }
 
 /// An opened file.
@@ -175,7 +178,43 @@ pub struct ViewAsset {
     pub files: FileSet,
     /// Events given on the command line (added to every clip).
     pub events: Vec<EventSpec>,
+    /// A compressed clip shown beside its source (`--compare X.mcc`).
+    pub comparison: Option<Comparison>,
 }
+
+/// A `.mcc` opened beside the source it was compressed from.
+pub struct Comparison {
+    /// The compressed clip's skeleton and decoded clip, for its own animator.
+    pub model: Arc<Model>,
+    /// The container (its compressed clip is what the error is measured on).
+    pub container: CompressedAsset,
+    /// The source clip it was compressed from (same name).
+    pub source_clip: usize,
+    /// ACL's metric as the file records it (shell, threshold, units).
+    pub settings: CompressionSettings,
+}
+
+/// What the page shows of a comparison.
+#[derive(Serialize, Clone, Debug, Default)]
+pub struct CompareInfo {
+    /// The `.mcc` file name.
+    pub file: String,
+    /// Source clip index.
+    pub clip: usize,
+    /// Error bound the compressor enforced, cm.
+    pub threshold_cm: f32,
+    /// Virtual-vertex shell distance, cm.
+    pub shell_cm: f32,
+    /// Largest error the compressor measured (as the file records it), cm.
+    pub recorded_max_cm: f32,
+    /// Clip-local times of the error curve, seconds (evenly spaced over the clip).
+    pub curve_times: Vec<f32>,
+    /// Largest joint error at each of `curve_times`, cm.
+    pub curve_max_cm: Vec<f32>,
+}
+
+/// Most points of an error curve.
+pub const MAX_CURVE_POINTS: usize = 2000;
 
 fn ext(path: &Path) -> String {
     path.extension()
@@ -276,6 +315,7 @@ impl ViewAsset {
             files,
             events: events.to_vec(),
             model: Arc::new(Model::default()),
+            comparison: None,
         };
         asset.describe(&model, &joint_names, &clip_names);
         asset.lay_out_geometry(&model, materials.as_ref());
@@ -300,7 +340,87 @@ impl ViewAsset {
             images: Vec::new(),
             files: FileSet::default(),
             events: Vec::new(),
+            comparison: None,
         }
+    }
+
+    /// Opens `mcc` as the compressed version of one of this asset's clips (matched by
+    /// name): its skeleton must be this model's, and the error curve is measured with the
+    /// metric the file records.
+    pub fn compare_with(&mut self, mcc: &Path) -> Result<(), LoadError> {
+        let shown = mcc.display().to_string();
+        let fail = |reason: String| LoadError::Import {
+            path: shown.clone(),
+            reason,
+        };
+        let bytes = std::fs::read(mcc).map_err(|e| fail(e.to_string()))?;
+        let container = CompressedAsset::from_bytes(&bytes).map_err(|e| fail(e.to_string()))?;
+        let source = &self.model;
+        let names: Vec<&str> = self
+            .description
+            .clips
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect();
+        let source_clip = names
+            .iter()
+            .position(|n| *n == container.clip_name)
+            .or_else(|| {
+                source
+                    .clips
+                    .iter()
+                    .position(|c| c.name == container.clip_name)
+            })
+            .ok_or_else(|| {
+                fail(format!(
+                    "its clip '{}' is not among {}'s clips ({})",
+                    container.clip_name,
+                    self.description.file,
+                    names.join(", ")
+                ))
+            })?;
+        let info = &container.info;
+        let settings = CompressionSettings {
+            shell_distance_cm: info.shell_distance_cm,
+            error_threshold_cm: info.error_threshold_cm,
+            units_per_cm: info.units_per_cm,
+            ..CompressionSettings::default()
+        };
+        let clip = &source.clips[source_clip];
+        let mut evaluator = ErrorEvaluator::new(clip, &source.skeleton, &container.clip, &settings)
+            .map_err(|e| fail(format!("does not fit {}: {e}", self.description.file)))?;
+        let points = (container.clip.sample_count() as usize * 8).clamp(64, MAX_CURVE_POINTS);
+        let mut curve_times = Vec::with_capacity(points);
+        let mut curve_max_cm = Vec::with_capacity(points);
+        for i in 0..points {
+            let t = clip.duration * i as f32 / (points - 1) as f32;
+            curve_times.push(t);
+            curve_max_cm.push(
+                evaluator
+                    .max_error_cm_at(t)
+                    .map_err(|e| fail(e.to_string()))?,
+            );
+        }
+        let model = container.to_model().map_err(|e| fail(e.to_string()))?;
+        self.description.compare = Some(CompareInfo {
+            file: mcc
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_else(|| shown.clone()),
+            clip: source_clip,
+            threshold_cm: info.error_threshold_cm,
+            shell_cm: info.shell_distance_cm,
+            recorded_max_cm: info.max_error_cm,
+            curve_times,
+            curve_max_cm,
+        });
+        self.comparison = Some(Comparison {
+            model: Arc::new(model),
+            container,
+            source_clip,
+            settings,
+        });
+        Ok(())
     }
 
     /// The events of every clip.

@@ -39,6 +39,8 @@ pub struct ViewOptions {
     pub asset_root: Option<PathBuf>,
     /// Events added to every clip.
     pub events: Vec<EventSpec>,
+    /// A `.mcc` compressed from one of the file's clips, shown beside it.
+    pub compare: Option<PathBuf>,
 }
 
 impl ViewOptions {
@@ -51,6 +53,7 @@ impl ViewOptions {
             port: 0,
             asset_root: None,
             events: Vec::new(),
+            compare: None,
         }
     }
 }
@@ -78,11 +81,18 @@ pub fn run(
     options: &ViewOptions,
     on_ready: impl FnOnce(&str, Option<&LoadError>),
 ) -> Result<(), ViewError> {
-    let (asset, error) = match ViewAsset::open(
+    let opened = ViewAsset::open(
         &options.file,
         options.asset_root.as_deref(),
         &options.events,
-    ) {
+    )
+    .and_then(|mut a| {
+        if let Some(mcc) = &options.compare {
+            a.compare_with(mcc)?;
+        }
+        Ok(a)
+    });
+    let (asset, error) = match opened {
         Ok(a) => (a, None),
         Err(e) => (ViewAsset::failed(&options.file, &e), Some(e)),
     };

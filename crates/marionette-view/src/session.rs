@@ -9,6 +9,7 @@
 
 use crate::asset::ViewAsset;
 use marionette_core::animator::{Cue, LayerSpec, Sequence, SequencePlayer, SyncMode, Transition};
+use marionette_core::compress::ErrorEvaluator;
 use marionette_core::{LoopMode, Play, Rig, RootMotionSettings};
 use marionette_render::{pose_bounds, Aabb, Camera};
 use serde::{Deserialize, Serialize};
@@ -148,6 +149,9 @@ pub enum Reply {
 pub struct Session {
     asset: Arc<ViewAsset>,
     player: Option<SequencePlayer>,
+    /// The compressed clip's animator, while the compared clip plays alone.
+    compare_player: Option<SequencePlayer>,
+    compare_errors_cm: Vec<f32>,
     clip_duration: f64,
     pose: marionette_core::PoseBuffers,
     out: Vec<u8>,
@@ -161,6 +165,8 @@ impl Session {
         Session {
             asset,
             player: None,
+            compare_player: None,
+            compare_errors_cm: Vec::new(),
             clip_duration: 0.0,
             pose,
             out: Vec::new(),
@@ -332,6 +338,28 @@ impl Session {
         let legs = if mode == LoopMode::PingPong { 2.0 } else { 1.0 };
         self.clip_duration = f64::from(clips[config.clip].duration);
         self.player = Some(player);
+        self.compare_player = None;
+        if let Some(cmp) = &self.asset.comparison {
+            let alone =
+                config.blend.is_none() && config.fade.is_none() && config.root_motion.is_none();
+            if alone && cmp.source_clip == config.clip {
+                let rig = Arc::new(
+                    Rig::new(cmp.model.clone()).map_err(|e| format!("compared clip: {e}"))?,
+                );
+                let cue = Cue {
+                    at_secs: 0.0,
+                    layer: 0,
+                    motion: rig.clip(0).map_err(|e| e.to_string())?,
+                    play,
+                    transition: None,
+                };
+                let sequence = Sequence::new(&rig, 1, vec![cue]).map_err(|e| e.to_string())?;
+                self.compare_player = Some(
+                    SequencePlayer::new(rig, vec![LayerSpec::base("base")], sequence)
+                        .map_err(|e| e.to_string())?,
+                );
+            }
+        }
         Ok(cycle / rate * legs)
     }
 
@@ -383,7 +411,38 @@ impl Session {
                 )
             }
         };
-        encode_pose(&mut self.out, t, local_secs, progress, &root, &self.pose);
+        let compared = match (&mut self.compare_player, &self.asset.comparison) {
+            (Some(player), Some(cmp)) => {
+                player.seek(t, |_| {}).map_err(|e| e.to_string())?;
+                let source = &self.asset.model;
+                let mut evaluator = ErrorEvaluator::new(
+                    &source.clips[cmp.source_clip],
+                    &source.skeleton,
+                    &cmp.container.clip,
+                    &cmp.settings,
+                )
+                .map_err(|e| e.to_string())?;
+                self.compare_errors_cm
+                    .resize(source.skeleton.joint_count(), 0.0);
+                evaluator
+                    .joint_errors_cm_at(local_secs as f32, &mut self.compare_errors_cm)
+                    .map_err(|e| e.to_string())?;
+                Some((
+                    player.animator().model_matrices(),
+                    self.compare_errors_cm.as_slice(),
+                ))
+            }
+            _ => None,
+        };
+        encode_pose(
+            &mut self.out,
+            t,
+            local_secs,
+            progress,
+            &root,
+            &self.pose,
+            compared,
+        );
         Ok(fired)
     }
 }
@@ -410,7 +469,8 @@ fn error(message: String) -> Reply {
 /// | 24..32 | base clip's local time, s (`f64`) |
 /// | 32..40 | cross-fade progress in `[0, 1)`, −1 when none (`f64`) |
 /// | 40..68 | accumulated root motion: translation xyz, rotation xyzw (`f32`) |
-/// | 72.. | P × 16 `f32` palettes (column-major), W `f32` weights, J × 16 `f32` model matrices |
+/// | 68..72 | joints C of the compared clip, 0 when none (`u32`) |
+/// | 72.. | P × 16 `f32` palettes (column-major), W `f32` weights, J × 16 `f32` model matrices, then C × 16 `f32` model matrices of the compressed clip and C `f32` joint errors (cm) |
 pub fn encode_pose(
     out: &mut Vec<u8>,
     t: f64,
@@ -418,6 +478,7 @@ pub fn encode_pose(
     progress: f64,
     root: &marionette_core::animator::RootMotionAccum,
     pose: &marionette_core::PoseBuffers,
+    compared: Option<(&[glam::Mat4], &[f32])>,
 ) {
     out.clear();
     let palette_count: usize = pose.palettes.iter().map(Vec::len).sum();
@@ -430,9 +491,11 @@ pub fn encode_pose(
     }
     let tr = root.translation.as_vec3();
     let q = root.rotation.as_quat();
-    for v in [tr.x, tr.y, tr.z, q.x, q.y, q.z, q.w, 0.0] {
+    for v in [tr.x, tr.y, tr.z, q.x, q.y, q.z, q.w] {
         out.extend_from_slice(&v.to_le_bytes());
     }
+    let compared_joints = compared.map_or(0, |(m, _)| m.len() as u32);
+    out.extend_from_slice(&compared_joints.to_le_bytes());
     debug_assert_eq!(out.len(), POSE_HEADER_BYTES);
     let mats = pose.palettes.iter().flatten();
     for m in mats {
@@ -446,6 +509,16 @@ pub fn encode_pose(
     for m in &pose.model {
         for v in m.to_cols_array() {
             out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    if let Some((model, errors)) = compared {
+        for m in model {
+            for v in m.to_cols_array() {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        for i in 0..model.len() {
+            out.extend_from_slice(&errors.get(i).copied().unwrap_or(0.0).to_le_bytes());
         }
     }
 }

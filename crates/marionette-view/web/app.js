@@ -102,7 +102,9 @@ function onPose(buf) {
   const p = h.getUint32(4, true);
   const w = h.getUint32(8, true);
   const j = h.getUint32(12, true);
+  const c = h.getUint32(68, true);
   const f = new Float32Array(buf, HEADER_BYTES);
+  const after = p * 16 + w + j * 16;
   state.pose = {
     t: h.getFloat64(16, true),
     local: h.getFloat64(24, true),
@@ -112,6 +114,8 @@ function onPose(buf) {
     weights: f.subarray(p * 16, p * 16 + w),
     model: f.subarray(p * 16 + w, p * 16 + w + j * 16),
     generation: state.sentGeneration,
+    compareModel: c ? f.subarray(after, after + c * 16) : null,
+    compareErrors: c ? f.subarray(after + c * 16, after + c * 17) : null,
   };
   state.posesReceived++;
   if ($('root-on').checked) {
@@ -126,6 +130,7 @@ function onPose(buf) {
   }
   updateReadout();
   updateMorphSliders();
+  drawErrorCurve();
   while (waiting.length) waiting.shift()();
 }
 
@@ -273,6 +278,48 @@ function displayedWeights() {
   return w;
 }
 
+// ---- the compressed clip's error ----
+
+function drawErrorCurve() {
+  const cmp = state.desc.compare;
+  if (!cmp) return;
+  const canvas = $('error-curve');
+  const g = canvas.getContext('2d');
+  const { width, height } = canvas;
+  const peak = Math.max(cmp.threshold_cm, ...cmp.curve_max_cm) * 1.1;
+  const duration = cmp.curve_times[cmp.curve_times.length - 1] || 1;
+  const x = (t) => (t / duration) * (width - 1);
+  const y = (e) => height - 1 - (e / peak) * (height - 12);
+  g.clearRect(0, 0, width, height);
+  g.strokeStyle = '#a04040';
+  g.beginPath();
+  g.moveTo(0, y(cmp.threshold_cm));
+  g.lineTo(width, y(cmp.threshold_cm));
+  g.stroke();
+  g.strokeStyle = '#40c0ff';
+  g.beginPath();
+  cmp.curve_times.forEach((t, i) => (i ? g.lineTo(x(t), y(cmp.curve_max_cm[i])) : g.moveTo(x(t), y(cmp.curve_max_cm[i]))));
+  g.stroke();
+  g.fillStyle = '#9aa2b1';
+  g.fillText(`${peak.toFixed(4)} cm`, 2, 10);
+  const pose = state.pose;
+  if (pose && pose.compareErrors) {
+    g.strokeStyle = '#ffcf40';
+    g.beginPath();
+    g.moveTo(x(pose.local), 0);
+    g.lineTo(x(pose.local), height);
+    g.stroke();
+    let worst = 0;
+    pose.compareErrors.forEach((e, jj) => {
+      if (e > pose.compareErrors[worst]) worst = jj;
+    });
+    const name = state.desc.joints[worst] ? state.desc.joints[worst].name : `joint ${worst}`;
+    $('compare-readout').textContent = `at ${pose.local.toFixed(3)} s: largest ${pose.compareErrors[worst].toFixed(5)} cm (${name})`;
+  } else {
+    $('compare-readout').textContent = `play clip '${state.desc.clips[cmp.clip].name}' alone (no blend, fade or root motion) to compare`;
+  }
+}
+
 // ---- drawing ----
 
 function rootWorld() {
@@ -317,6 +364,25 @@ function overlay(world) {
     const drawn = new Set(state.desc.bones.flat());
     if (!drawn.size) state.desc.joints.forEach((_, j) => drawn.add(j));
     for (const j of drawn) points.push(...jointPosition(world, j), 1, 0.2, 0.1, 1);
+  }
+  if (state.pose && state.pose.compareModel) {
+    // The compressed clip's skeleton over the source's, joints coloured by their error:
+    // green within the bound, through yellow to red at four times it.
+    const m = state.pose.compareModel;
+    const at = (jj) => {
+      const q = [m[jj * 16 + 12], m[jj * 16 + 13], m[jj * 16 + 14]];
+      return [0, 1, 2].map((r) => world[r] * q[0] + world[4 + r] * q[1] + world[8 + r] * q[2] + world[12 + r]);
+    };
+    const bound = state.desc.compare.threshold_cm;
+    for (const [child, parent] of state.desc.bones) {
+      onTop.push(...at(parent), 0.1, 0.8, 1, 1, ...at(child), 0.1, 0.8, 1, 1);
+    }
+    const drawn = new Set(state.desc.bones.flat());
+    if (!drawn.size) state.desc.joints.forEach((_, jj) => drawn.add(jj));
+    for (const jj of drawn) {
+      const x = Math.min(1, Math.max(0, (state.pose.compareErrors[jj] / bound - 1) / 3));
+      points.push(...at(jj), Math.min(1, 2 * x), Math.min(1, 2 * (1 - x)), 0.1, 1);
+    }
   }
   if ($('root-on').checked && state.rootPath.length > 1) {
     for (let i = 1; i < state.rootPath.length; i++) {
@@ -442,7 +508,8 @@ function hover(e) {
     const s = project(viewProj, jointPosition(world, j), canvas.width, canvas.height);
     if (!s) return;
     const d = Math.hypot(s[0] - x, s[1] - y);
-    if (d < 10 && (!best || d < best.d)) best = { d, name: joint.name || `joint ${j}`, s };
+    const error = state.pose.compareErrors ? ` · ${state.pose.compareErrors[j].toFixed(5)} cm` : '';
+    if (d < 10 && (!best || d < best.d)) best = { d, name: (joint.name || `joint ${j}`) + error, s };
   });
   if (best) {
     tip.textContent = best.name;
@@ -491,6 +558,13 @@ async function main() {
     $('root-joint').append(o);
   });
   buildMorphSliders();
+  if (desc.compare) {
+    const cmp = desc.compare;
+    $('compare-section').hidden = false;
+    const max = Math.max(...cmp.curve_max_cm);
+    $('compare-info').textContent = `${cmp.file}: clip '${desc.clips[cmp.clip].name}', bound ${cmp.threshold_cm} cm (shell ${cmp.shell_cm} cm); largest ${max.toFixed(5)} cm over ${cmp.curve_times.length} times, ${cmp.recorded_max_cm.toFixed(5)} cm recorded`;
+    $('clip').value = String(cmp.clip);
+  }
   const geometry = await (await fetch('/api/geometry')).arrayBuffer();
   const images = [];
   for (const index of new Set(desc.draws.map((d) => d.image).filter((i) => i != null))) {

@@ -463,6 +463,29 @@ impl<'a> ErrorEvaluator<'a> {
 
     /// Largest virtual-vertex error over all joints at `time` (seconds), centimetres.
     pub fn max_error_cm_at(&mut self, time: f32) -> Result<f32, CompressError> {
+        self.sample_both(time)?;
+        let max = self
+            .raw_model
+            .iter()
+            .zip(&self.lossy_model)
+            .map(|(r, l)| vertex_error(r, l, &self.verts))
+            .fold(0.0, f32::max);
+        Ok(max / self.units_per_cm)
+    }
+
+    /// Each joint's virtual-vertex error at `time` (seconds), centimetres, into `out` (at
+    /// least one per joint); the largest is [`ErrorEvaluator::max_error_cm_at`].
+    pub fn joint_errors_cm_at(&mut self, time: f32, out: &mut [f32]) -> Result<(), CompressError> {
+        crate::animation::job::check_len("joint errors", self.skeleton.joint_count(), out.len())?;
+        self.sample_both(time)?;
+        for ((o, r), l) in out.iter_mut().zip(&self.raw_model).zip(&self.lossy_model) {
+            *o = vertex_error(r, l, &self.verts) / self.units_per_cm;
+        }
+        Ok(())
+    }
+
+    /// Samples the raw and the compressed clip at `time` into the model matrices.
+    fn sample_both(&mut self, time: f32) -> Result<(), CompressError> {
         let rest = self.skeleton.rest_pose();
         self.raw_pose.copy_from_slice(rest);
         self.lossy_pose.copy_from_slice(rest);
@@ -491,13 +514,7 @@ impl<'a> ErrorEvaluator<'a> {
             Mat4::IDENTITY,
             &mut self.lossy_model,
         );
-        let max = self
-            .raw_model
-            .iter()
-            .zip(&self.lossy_model)
-            .map(|(r, l)| vertex_error(r, l, &self.verts))
-            .fold(0.0, f32::max);
-        Ok(max / self.units_per_cm)
+        Ok(())
     }
 }
 

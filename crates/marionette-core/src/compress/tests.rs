@@ -307,3 +307,27 @@ fn step_and_cubic_tracks_stay_within_the_error_between_samples() {
         report.error
     );
 }
+
+/// Per-joint errors: their largest is the evaluator's maximum at every time, each is within
+/// the threshold, and a short output buffer is an error.
+#[test]
+fn joint_errors_peak_at_the_maximum_error() {
+    let (skeleton, clip, c, _) = compressed();
+    let settings = CompressionSettings::default();
+    let mut eval = ErrorEvaluator::new(&clip, &skeleton, &c, &settings).unwrap();
+    let mut errors = vec![f32::NAN; skeleton.joint_count()];
+    let mut any_nonzero = false;
+    for i in 0..=40 {
+        let t = clip.duration * i as f32 / 40.0;
+        eval.joint_errors_cm_at(t, &mut errors).unwrap();
+        let max = errors.iter().copied().fold(0.0f32, f32::max);
+        assert_eq!(max, eval.max_error_cm_at(t).unwrap(), "at {t} s");
+        assert!(errors
+            .iter()
+            .all(|e| (0.0..=settings.error_threshold_cm * 1.001).contains(e)));
+        any_nonzero |= max > 0.0;
+    }
+    assert!(any_nonzero, "lossy keys give some error");
+    let mut short = vec![0.0; skeleton.joint_count() - 1];
+    assert!(eval.joint_errors_cm_at(0.0, &mut short).is_err());
+}
