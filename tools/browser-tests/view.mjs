@@ -4,6 +4,7 @@
 //             then blend and cross-fade checks; prints readouts, markers, fired events.
 //   error:    loads the page and reports the error banner.
 //   skeleton: a model without meshes (BVH / .mcc): screenshot of the bones.
+//   sprite:   a sprite sheet's PingPong tag at four times; screenshot of the last frame.
 //   compare:  `view SOURCE --compare X.mcc`: plays, pauses, reports the error curve and
 //             the per-joint errors.
 import { chromium } from 'playwright-core';
@@ -53,7 +54,7 @@ try {
       fired: s.fired,
       markers: [...document.querySelectorAll('.marker')].map((m) => ({ name: m.dataset.name, global_time: +m.dataset.globalTime })),
       joints: s.desc && s.desc.joints ? s.desc.joints.map((j) => j.name) : [],
-      model: s.pose ? Array.from(s.pose.model) : [],
+      model: s.pose && s.pose.model ? Array.from(s.pose.model) : [],
     };
   });
   // Waits until the pose for the current time has arrived and two frames were drawn.
@@ -96,6 +97,17 @@ try {
       };
     });
     await page.screenshot({ path: join(outDir, 'view_compare.png') });
+  } else if (scenario === 'sprite') {
+    await page.selectOption('#clip', { label: 'PingPong' });
+    await configured();
+    result.frames = [];
+    for (const t of [0.35, 1.2, 2.6, 4.1]) {
+      await setTime(t);
+      const v = await page.evaluate(() => ({ t: window.marionetteView.pose.t, sprite: window.marionetteView.pose.sprite, readout: document.getElementById('readout').textContent }));
+      result.frames.push(v);
+    }
+    await page.locator('#sprite-canvas').screenshot({ path: join(outDir, 'view_sprite.png') });
+    result.final = await view();
   } else if (scenario === 'skeleton') {
     await setTime(0.5);
     await frame();

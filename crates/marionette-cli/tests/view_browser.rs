@@ -12,6 +12,8 @@
 //!   same fade (within 1e-5 of the model's size); both differ from plain Walk.
 //! - A file the importer refuses shows the importer's one-line error on the page.
 //! - A BVH (no meshes) is drawn as its bones.
+//! - A sprite sheet plays its tags as a flipbook: the frame shown at each time is the one
+//!   `sample --tag` prints, and the canvas holds that frame's opaque pixels, scaled.
 //! - `--compare X.mcc` (Fox Walk compressed with a 0.5 cm bound): the error curve is drawn,
 //!   its peak lies between half the compressor's recorded maximum and that maximum (+2 %),
 //!   the paused pose's joint errors are within the bound, and the compressed skeleton
@@ -531,4 +533,71 @@ fn a_compressed_clip_is_compared_with_its_source_and_its_error_curve_drawn() {
     let e = pose_error(&as_page, &sampled);
     eprintln!("compressed skeleton vs sample of the .mcc at {t} s: relative {e:.2e}");
     assert!(e < POSE_TOLERANCE, "compressed pose differs by {e}");
+}
+
+#[test]
+fn a_sprite_sheet_plays_as_a_flipbook_of_the_frames_sample_prints() {
+    if !should_run("sprite") {
+        return;
+    }
+    let out = scratch("sprite");
+    let sheet = common::assets()
+        .join("sprites/countAndColours.json")
+        .display()
+        .to_string();
+    let server = start_view(&[&sheet]);
+    let page = drive(&server.url, &out, "sprite");
+    let frames = page["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 4);
+    let mut last = Value::Null;
+    for f in frames {
+        let t = f["t"].as_f64().unwrap();
+        let printed = cli_json(&[
+            "sample",
+            &sheet,
+            "--tag",
+            "PingPong",
+            "--loop",
+            "repeat",
+            "--time",
+            &t.to_string(),
+            "--json",
+        ]);
+        let expected = &printed["samples"][0]["frame"];
+        assert_eq!(
+            f["sprite"]["frame"], expected["index"],
+            "at {t} s: {}",
+            f["readout"]
+        );
+        assert_eq!(f["sprite"]["rect"], expected["rect"], "at {t} s");
+        last = expected.clone();
+    }
+    // The canvas shows the last frame's opaque pixels at a whole-pixel scale.
+    let rect: Vec<usize> = last["rect"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap() as usize)
+        .collect();
+    let atlas = common::assets().join("sprites/countAndColours.png");
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(atlas).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    let width = info.width as usize;
+    let opaque = (rect[1]..rect[1] + rect[3])
+        .flat_map(|y| (rect[0]..rect[0] + rect[2]).map(move |x| (x, y)))
+        .filter(|&(x, y)| channels < 4 || buf[(y * width + x) * channels + 3] > 127)
+        .count();
+    let (w, h, shown) = silhouette(&out.join("view_sprite.png"));
+    let scale = ((0.9 * w as f64 / rect[2] as f64).min(0.9 * h as f64 / rect[3] as f64)).floor();
+    let expected = opaque as f64 * scale * scale;
+    let drawn = shown.iter().filter(|&&b| b).count() as f64;
+    eprintln!("sprite: {drawn} pixels drawn, {expected} expected ({opaque} opaque × {scale}²)");
+    assert!(opaque > 0);
+    assert!(
+        (drawn - expected).abs() <= 0.05 * expected,
+        "{drawn} vs {expected}"
+    );
 }

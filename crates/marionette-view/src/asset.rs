@@ -22,7 +22,7 @@ pub enum LoadError {
         reason: String,
     },
     /// The extension names no format the viewer reads.
-    #[error("{0}: unsupported file type (the viewer reads .gltf, .glb, .bvh, .mcc)")]
+    #[error("{0}: unsupported file type (the viewer reads .gltf, .glb, .bvh, .mcc, .json sprite sheets)")]
     Unsupported(String),
 }
 
@@ -162,6 +162,8 @@ pub struct Description {
     pub files: Vec<String>,
     /// The `--compare` clip, if any.
     pub compare: Option<CompareInfo>,
+    /// The sprite sheet, if the file is one (its image is `/api/image/0`).
+    pub sprite: Option<SpriteInfo>,
 }
 
 /// An opened file.
@@ -180,6 +182,25 @@ pub struct ViewAsset {
     pub events: Vec<EventSpec>,
     /// A compressed clip shown beside its source (`--compare X.mcc`).
     pub comparison: Option<Comparison>,
+    /// A sprite sheet (then the model is empty and each clip is a tag).
+    pub sprite: Option<SpriteAsset>,
+}
+
+/// A sprite sheet played as a flipbook by the core's sprite clips.
+pub struct SpriteAsset {
+    /// The runtime sheet.
+    pub sheet: marionette_core::sprite::SpriteSheet,
+    /// The tag of each clip the page lists (`None`: every frame in file order).
+    pub tags: Vec<Option<String>>,
+}
+
+/// What the page needs of a sprite sheet.
+#[derive(Serialize, Clone, Debug, Default)]
+pub struct SpriteInfo {
+    /// Atlas size, pixels.
+    pub image_size: [u32; 2],
+    /// Each frame's name.
+    pub frame_names: Vec<String>,
 }
 
 /// A `.mcc` opened beside the source it was compressed from.
@@ -224,7 +245,74 @@ fn ext(path: &Path) -> String {
 }
 
 impl ViewAsset {
-    /// Opens `path` (glTF, BVH or `.mcc`); external files of a glTF must lie inside
+    /// Opens an Aseprite sprite-sheet JSON: each tag is a clip (every frame in file order
+    /// when it has none); its image must lie inside `asset_root` (default: its folder).
+    fn open_sprite(path: &Path, asset_root: Option<&Path>) -> Result<ViewAsset, LoadError> {
+        let shown = path.display().to_string();
+        let fail = |reason: String| LoadError::Import {
+            path: shown.clone(),
+            reason: reason.replace(&format!("{shown}: "), ""),
+        };
+        let a = marionette_aseprite::load_with_root(path, asset_root)
+            .map_err(|e| fail(e.to_string()))?;
+        let sheet = a.sheet;
+        let mut tags: Vec<Option<String>> =
+            sheet.tags().iter().map(|t| Some(t.name.clone())).collect();
+        if tags.is_empty() {
+            tags.push(None);
+        }
+        let mut clips = Vec::new();
+        for tag in &tags {
+            let clip = sheet
+                .clip(tag.as_deref())
+                .map_err(|e| fail(e.to_string()))?;
+            clips.push(ClipInfo {
+                name: tag.clone().unwrap_or_else(|| "(all frames)".into()),
+                duration_secs: clip.duration_secs() as f32,
+                frame_rate_hz: None,
+                frames: Some(clip.sequence().len() as u32),
+                events: Vec::new(),
+            });
+        }
+        let mut files = FileSet::for_asset(path, asset_root);
+        let mut images = Vec::new();
+        if let Some(image) = &a.image_path {
+            if let Some(name) = image.file_name().and_then(|n| n.to_str()) {
+                files.add(name);
+                if let Some(bytes) = files.get(name) {
+                    images.push(Some(("image/png".to_string(), bytes)));
+                }
+            }
+        }
+        let size = sheet.image_size();
+        let description = Description {
+            file: path
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_else(|| shown.clone()),
+            format: "Aseprite sprite sheet".into(),
+            warnings: a.warnings.clone(),
+            clips,
+            files: files.names(),
+            sprite: Some(SpriteInfo {
+                image_size: [size.0, size.1],
+                frame_names: sheet.frames().iter().map(|f| f.name.clone()).collect(),
+            }),
+            ..Description::default()
+        };
+        Ok(ViewAsset {
+            model: Arc::new(Model::default()),
+            description,
+            geometry: Vec::new(),
+            images,
+            files,
+            events: Vec::new(),
+            comparison: None,
+            sprite: Some(SpriteAsset { sheet, tags }),
+        })
+    }
+
+    /// Opens `path` (glTF, BVH, `.mcc` or an Aseprite `.json`); external files of a glTF must lie inside
     /// `asset_root` (default: its own folder), as the importers require.
     pub fn open(
         path: &Path,
@@ -299,6 +387,7 @@ impl ViewAsset {
                     Vec::new(),
                 )
             }
+            "json" => return Self::open_sprite(path, asset_root),
             _ => return Err(LoadError::Unsupported(shown)),
         };
         let files = FileSet::for_asset(path, asset_root);
@@ -316,6 +405,7 @@ impl ViewAsset {
             events: events.to_vec(),
             model: Arc::new(Model::default()),
             comparison: None,
+            sprite: None,
         };
         asset.describe(&model, &joint_names, &clip_names);
         asset.lay_out_geometry(&model, materials.as_ref());
@@ -341,6 +431,7 @@ impl ViewAsset {
             files: FileSet::default(),
             events: Vec::new(),
             comparison: None,
+            sprite: None,
         }
     }
 

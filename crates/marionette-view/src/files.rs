@@ -81,6 +81,15 @@ impl FileSet {
         set
     }
 
+    /// Also serves `uri` (relative to the asset's folder), when the policy accepts it.
+    pub fn add(&mut self, uri: &str) {
+        if let Some(decoded) = percent_decode(uri) {
+            if self.read(uri).is_ok() && !self.entries.iter().any(|e| e.0 == decoded) {
+                self.entries.push((decoded, uri.to_string()));
+            }
+        }
+    }
+
     /// The URL names served, the opened file first.
     #[must_use]
     pub fn names(&self) -> Vec<String> {

@@ -127,6 +127,19 @@ pub enum Reply {
         /// In firing order.
         events: Vec<FiredEvent>,
     },
+    /// What a sprite sheet shows at the time asked for (instead of a pose frame).
+    Sprite {
+        /// Global seconds.
+        t: f64,
+        /// Clip-local seconds.
+        local_secs: f64,
+        /// Sheet frame index (file order).
+        frame: usize,
+        /// Step in the tag's play sequence.
+        step: usize,
+        /// Atlas rectangle `[x, y, w, h]`, pixels.
+        rect: [u32; 4],
+    },
     /// A camera for the current pose.
     Framing {
         /// The point looked at.
@@ -149,6 +162,11 @@ pub enum Reply {
 pub struct Session {
     asset: Arc<ViewAsset>,
     player: Option<SequencePlayer>,
+    /// A sprite sheet's clip and playback.
+    sprite: Option<(
+        marionette_core::sprite::SpriteClip,
+        marionette_core::Playback,
+    )>,
     /// The compressed clip's animator, while the compared clip plays alone.
     compare_player: Option<SequencePlayer>,
     compare_errors_cm: Vec<f32>,
@@ -165,6 +183,7 @@ impl Session {
         Session {
             asset,
             player: None,
+            sprite: None,
             compare_player: None,
             compare_errors_cm: Vec::new(),
             clip_duration: 0.0,
@@ -201,6 +220,21 @@ impl Session {
                         ))],
                         None,
                     );
+                }
+                if let Some((clip, playback)) = &self.sprite {
+                    return match clip.sample(playback, t) {
+                        Ok(s) => (
+                            vec![Reply::Sprite {
+                                t,
+                                local_secs: s.local_secs,
+                                frame: s.frame,
+                                step: s.step,
+                                rect: s.rect.to_array(),
+                            }],
+                            None,
+                        ),
+                        Err(e) => (vec![error(e.to_string())], None),
+                    };
                 }
                 match self.pose_at(t) {
                     Ok(events) => {
@@ -245,7 +279,6 @@ impl Session {
                 Err(format!("no clip {c} (the file has {})", clips.len()))
             }
         };
-        clip_name(config.clip)?;
         if !config.rate.is_finite() || config.rate.abs() > 1e3 {
             return Err(format!(
                 "rate {} must be finite and within ±1000",
@@ -253,6 +286,10 @@ impl Session {
             ));
         }
         let mode: LoopMode = config.loop_mode.parse().map_err(|e| format!("loop: {e}"))?;
+        if self.asset.sprite.is_some() {
+            return self.configure_sprite(config, mode);
+        }
+        clip_name(config.clip)?;
         let mut rig = Rig::new(model.clone()).map_err(|e| e.to_string())?;
         let events = self.asset.clip_events();
         if !events.is_empty() {
@@ -361,6 +398,38 @@ impl Session {
             }
         }
         Ok(cycle / rate * legs)
+    }
+
+    /// A sprite sheet's tag played at `config`'s rate and loop mode from time 0.
+    fn configure_sprite(&mut self, config: &Config, mode: LoopMode) -> Result<f64, String> {
+        let sprite = self.asset.sprite.as_ref().ok_or("not a sprite sheet")?;
+        let tag = sprite.tags.get(config.clip).ok_or_else(|| {
+            format!(
+                "no clip {} (the sheet has {} tags)",
+                config.clip,
+                sprite.tags.len()
+            )
+        })?;
+        if config.blend.is_some() || config.fade.is_some() || config.root_motion.is_some() {
+            return Err(
+                "blends, fades and root motion apply to skeletal clips, not to sprite sheets"
+                    .into(),
+            );
+        }
+        if config.rate == 0.0 {
+            return Err("a sprite sheet needs a non-zero rate".into());
+        }
+        let clip = sprite
+            .sheet
+            .clip(tag.as_deref())
+            .map_err(|e| e.to_string())?;
+        let playback = clip
+            .playback(0.0, config.rate, mode, None)
+            .map_err(|e| e.to_string())?;
+        let legs = if mode == LoopMode::PingPong { 2.0 } else { 1.0 };
+        let cycle = clip.duration_secs() / config.rate.abs() * legs;
+        self.sprite = Some((clip, playback));
+        Ok(cycle)
     }
 
     /// Moves to global `t`, fills the pose frame; returns the events crossed when moving

@@ -82,6 +82,13 @@ function onText(reply) {
         $('events-log').prepend(li);
       }
       break;
+    case 'sprite':
+      state.inFlight = false;
+      state.pose = { t: reply.t, local: reply.local_secs, progress: -1, sprite: reply, generation: state.sentGeneration, weights: [] };
+      state.posesReceived++;
+      updateReadout();
+      while (waiting.length) waiting.shift()();
+      break;
     case 'framing':
       state.camera.target = reply.target;
       state.camera.distance = reply.distance;
@@ -206,6 +213,12 @@ function updateReadout() {
   const pose = state.pose;
   const clip = state.desc.clips[+$('clip').value];
   if (!pose || !clip) return;
+  if (pose.sprite) {
+    const name = state.desc.sprite.frame_names[pose.sprite.frame];
+    $('readout').textContent = `t ${pose.t.toFixed(3)} s · tag ${pose.local.toFixed(3)} s · step ${pose.sprite.step + 1} / ${clip.frames} · frame ${pose.sprite.frame} '${name}'`;
+    $('frame-number').value = String(pose.sprite.step);
+    return;
+  }
   const rate = clipFrameRate();
   const frame = pose.local * rate;
   const total = clip.frames != null ? clip.frames : Math.round(clip.duration_secs * rate);
@@ -320,6 +333,24 @@ function drawErrorCurve() {
   }
 }
 
+// ---- sprite sheets: the frame the core's sprite clip shows, scaled by whole pixels ----
+
+let spriteImage = null;
+
+function drawSprite(sprite) {
+  const canvas = $('sprite-canvas');
+  const g = canvas.getContext('2d');
+  g.imageSmoothingEnabled = false;
+  g.fillStyle = '#272c35';
+  g.fillRect(0, 0, canvas.width, canvas.height);
+  if (!spriteImage) return;
+  const [x, y, w, h] = sprite.rect;
+  const scale = Math.max(1, Math.floor(Math.min((canvas.width * 0.9) / w, (canvas.height * 0.9) / h)));
+  const dw = w * scale;
+  const dh = h * scale;
+  g.drawImage(spriteImage, x, y, w, h, Math.floor((canvas.width - dw) / 2), Math.floor((canvas.height - dh) / 2), dw, dh);
+}
+
 // ---- drawing ----
 
 function rootWorld() {
@@ -405,7 +436,9 @@ function tick(nowMs) {
   }
   lastFrameMs = nowMs;
   if (!poseCurrent()) requestPose();
-  if (state.pose) {
+  if (state.pose && state.pose.sprite) {
+    drawSprite(state.pose.sprite);
+  } else if (state.pose && renderer) {
     renderer.modelMatrices = state.pose.model;
     renderer.setPose(state.pose.palettes, displayedWeights());
     const world = rootWorld();
@@ -567,7 +600,8 @@ async function main() {
   }
   const geometry = await (await fetch('/api/geometry')).arrayBuffer();
   const images = [];
-  for (const index of new Set(desc.draws.map((d) => d.image).filter((i) => i != null))) {
+  const wanted = desc.sprite ? [0] : desc.draws.map((d) => d.image).filter((i) => i != null);
+  for (const index of new Set(wanted)) {
     try {
       const blob = await (await fetch(`/api/image/${index}`)).blob();
       images.push([index, await createImageBitmap(blob, { colorSpaceConversion: 'none', premultiplyAlpha: 'none' })]);
@@ -577,14 +611,22 @@ async function main() {
       $('warnings').append(li);
     }
   }
-  renderer = new Renderer($('canvas'));
-  renderer.setAsset(desc, geometry, images);
+  if (desc.sprite) {
+    $('canvas').hidden = true;
+    $('sprite-canvas').hidden = false;
+    $('sprite-canvas').width = $('canvas').width;
+    $('sprite-canvas').height = $('canvas').height;
+    spriteImage = images.length ? images[0][1] : null;
+  } else {
+    renderer = new Renderer($('canvas'));
+    renderer.setAsset(desc, geometry, images);
+  }
   await connect();
   wireControls();
   configure();
   requestAnimationFrame(tick);
   await poseSettled();
-  frameModel();
+  if (!desc.sprite) frameModel();
   state.ready = true;
 }
 
