@@ -4,6 +4,7 @@
 //             then blend and cross-fade checks; prints readouts, markers, fired events.
 //   error:    loads the page and reports the error banner.
 //   skeleton: a model without meshes (BVH / .mcc): screenshot of the bones.
+//   points:   a point cache at 0.5 s: its positions, and a screenshot.
 //   sprite:   a sprite sheet's PingPong tag at four times; screenshot of the last frame.
 //   compare:  `view SOURCE --compare X.mcc`: plays, pauses, reports the error curve and
 //             the per-joint errors.
@@ -107,6 +108,13 @@ try {
       result.frames.push(v);
     }
     await page.locator('#sprite-canvas').screenshot({ path: join(outDir, 'view_sprite.png') });
+    result.final = await view();
+  } else if (scenario === 'points') {
+    await page.uncheck('#grid');
+    await setTime(0.5);
+    await frame();
+    result.points = await page.evaluate(() => Array.from(window.marionetteView.pose.points));
+    await page.locator('#canvas').screenshot({ path: join(outDir, 'view_points.png') });
     result.final = await view();
   } else if (scenario === 'skeleton') {
     await setTime(0.5);

@@ -9,7 +9,8 @@ use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct ViewArgs {
-    /// The asset: .gltf, .glb, .bvh, .mcc or an Aseprite sprite-sheet .json.
+    /// The asset: .gltf, .glb, .bvh, .mcc, an Aseprite sprite-sheet .json, or an .mdd / .pc2
+    /// point cache.
     pub file: PathBuf,
     /// Port to listen on (0: any free port; the URL printed names it).
     #[arg(long, default_value_t = 8080)]
@@ -32,7 +33,7 @@ pub struct ViewArgs {
 }
 
 pub fn run(args: &ViewArgs, asset_root: Option<&std::path::Path>) -> Result<(), String> {
-    crate::load::check_input(&args.file, crate::load::SHEETS)?;
+    crate::load::check_input(&args.file, crate::load::SHEETS_AND_CACHES)?;
     let events = args
         .events
         .iter()

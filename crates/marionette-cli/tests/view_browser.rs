@@ -12,6 +12,7 @@
 //!   same fade (within 1e-5 of the model's size); both differ from plain Walk.
 //! - A file the importer refuses shows the importer's one-line error on the page.
 //! - A BVH (no meshes) is drawn as its bones.
+//! - A point cache (cloth.mdd) shows at 0.5 s exactly the positions `sample` prints, as points.
 //! - A sprite sheet plays its tags as a flipbook: the frame shown at each time is the one
 //!   `sample --tag` prints, and the canvas holds that frame's opaque pixels, scaled.
 //! - `--compare X.mcc` (Fox Walk compressed with a 0.5 cm bound): the error curve is drawn,
@@ -600,4 +601,48 @@ fn a_sprite_sheet_plays_as_a_flipbook_of_the_frames_sample_prints() {
         (drawn - expected).abs() <= 0.05 * expected,
         "{drawn} vs {expected}"
     );
+}
+
+#[test]
+fn a_point_cache_shows_the_positions_sample_prints() {
+    if !should_run("point_cache") {
+        return;
+    }
+    let out = scratch("points");
+    let cache = common::assets()
+        .join("pointcache/cloth.mdd")
+        .display()
+        .to_string();
+    let server = start_view(&[&cache]);
+    let page = drive(&server.url, &out, "points");
+    let shown: Vec<f64> = page["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let printed = cli_json(&[
+        "sample", &cache, "--loop", "repeat", "--time", "0.5", "--json",
+    ]);
+    let expected: Vec<f64> = printed["samples"][0]["meshes"][0]["positions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|p| p.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()))
+        .collect();
+    assert_eq!(shown.len(), expected.len());
+    let worst = shown
+        .iter()
+        .zip(&expected)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "positions differ by {worst}");
+    let (w, h, mask) = silhouette(&out.join("view_points.png"));
+    let drawn = mask.iter().filter(|&&b| b).count();
+    eprintln!(
+        "point cache: {} points, {drawn} of {} pixels drawn",
+        shown.len() / 3,
+        w * h
+    );
+    assert!(drawn > 2000, "only {drawn} pixels drawn");
 }

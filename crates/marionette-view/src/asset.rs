@@ -22,7 +22,7 @@ pub enum LoadError {
         reason: String,
     },
     /// The extension names no format the viewer reads.
-    #[error("{0}: unsupported file type (the viewer reads .gltf, .glb, .bvh, .mcc, .json sprite sheets)")]
+    #[error("{0}: unsupported file type (the viewer reads .gltf, .glb, .bvh, .mcc, .json sprite sheets, .mdd, .pc2)")]
     Unsupported(String),
 }
 
@@ -164,6 +164,8 @@ pub struct Description {
     pub compare: Option<CompareInfo>,
     /// The sprite sheet, if the file is one (its image is `/api/image/0`).
     pub sprite: Option<SpriteInfo>,
+    /// Vertices of the point cache, if the file is one (drawn as points).
+    pub point_cache_vertices: Option<u32>,
 }
 
 /// An opened file.
@@ -184,7 +186,13 @@ pub struct ViewAsset {
     pub comparison: Option<Comparison>,
     /// A sprite sheet (then the model is empty and each clip is a tag).
     pub sprite: Option<SpriteAsset>,
+    /// A point cache (then the model is empty and its one clip is the cache).
+    pub point_cache: Option<marionette_core::vertex_cache::VertexCache>,
 }
+
+/// Frame rate assumed for `.pc2` files, whose header's rate the reader takes from the caller
+/// (as `marionette sample --fps`' default).
+pub const PC2_FRAME_RATE_HZ: f32 = 24.0;
 
 /// A sprite sheet played as a flipbook by the core's sprite clips.
 pub struct SpriteAsset {
@@ -309,6 +317,56 @@ impl ViewAsset {
             events: Vec::new(),
             comparison: None,
             sprite: Some(SpriteAsset { sheet, tags }),
+            point_cache: None,
+        })
+    }
+
+    /// Opens an MDD or PC2 point cache: one clip, its vertices drawn as points.
+    fn open_point_cache(path: &Path, asset_root: Option<&Path>) -> Result<ViewAsset, LoadError> {
+        let shown = path.display().to_string();
+        let (cache, warnings) =
+            marionette_pointcache::load_any(path, PC2_FRAME_RATE_HZ).map_err(|e| {
+                LoadError::Import {
+                    path: shown.clone(),
+                    reason: e.to_string(),
+                }
+            })?;
+        let files = FileSet::for_asset(path, asset_root);
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "cache".into());
+        let description = Description {
+            file: path
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_else(|| shown.clone()),
+            format: "point cache".into(),
+            warnings,
+            clips: vec![ClipInfo {
+                name,
+                duration_secs: cache.duration_secs(),
+                frame_rate_hz: cache
+                    .uniform_step_secs()
+                    .filter(|s| *s > 0.0)
+                    .map(|s| 1.0 / s),
+                frames: Some(cache.frame_count().saturating_sub(1) as u32),
+                events: Vec::new(),
+            }],
+            files: files.names(),
+            point_cache_vertices: Some(cache.vertex_count() as u32),
+            ..Description::default()
+        };
+        Ok(ViewAsset {
+            model: Arc::new(Model::default()),
+            description,
+            geometry: Vec::new(),
+            images: Vec::new(),
+            files,
+            events: Vec::new(),
+            comparison: None,
+            sprite: None,
+            point_cache: Some(cache),
         })
     }
 
@@ -388,6 +446,7 @@ impl ViewAsset {
                 )
             }
             "json" => return Self::open_sprite(path, asset_root),
+            "mdd" | "pc2" => return Self::open_point_cache(path, asset_root),
             _ => return Err(LoadError::Unsupported(shown)),
         };
         let files = FileSet::for_asset(path, asset_root);
@@ -406,6 +465,7 @@ impl ViewAsset {
             model: Arc::new(Model::default()),
             comparison: None,
             sprite: None,
+            point_cache: None,
         };
         asset.describe(&model, &joint_names, &clip_names);
         asset.lay_out_geometry(&model, materials.as_ref());
@@ -432,6 +492,7 @@ impl ViewAsset {
             events: Vec::new(),
             comparison: None,
             sprite: None,
+            point_cache: None,
         }
     }
 

@@ -167,6 +167,8 @@ pub struct Session {
         marionette_core::sprite::SpriteClip,
         marionette_core::Playback,
     )>,
+    /// A point cache's playback and the positions last sampled.
+    point_cache: Option<(marionette_core::Playback, Vec<glam::Vec3>)>,
     /// The compressed clip's animator, while the compared clip plays alone.
     compare_player: Option<SequencePlayer>,
     compare_errors_cm: Vec<f32>,
@@ -184,6 +186,7 @@ impl Session {
             asset,
             player: None,
             sprite: None,
+            point_cache: None,
             compare_player: None,
             compare_errors_cm: Vec::new(),
             clip_duration: 0.0,
@@ -221,6 +224,19 @@ impl Session {
                         None,
                     );
                 }
+                if let (Some((playback, positions)), Some(cache)) =
+                    (&mut self.point_cache, &self.asset.point_cache)
+                {
+                    let local = match playback.local_secs(t) {
+                        Ok(l) => l,
+                        Err(e) => return (vec![error(e.to_string())], None),
+                    };
+                    if let Err(e) = cache.sample_local(local, positions) {
+                        return (vec![error(e.to_string())], None);
+                    }
+                    encode_points(&mut self.out, t, local, positions);
+                    return (Vec::new(), Some(&self.out));
+                }
                 if let Some((clip, playback)) = &self.sprite {
                     return match clip.sample(playback, t) {
                         Ok(s) => (
@@ -253,7 +269,10 @@ impl Session {
                     return (vec![error("camera angles must be finite".into())], None);
                 }
                 let mut bounds = Aabb::EMPTY;
-                pose_bounds(&self.asset.model, &self.pose, &mut bounds);
+                match &self.point_cache {
+                    Some((_, positions)) => positions.iter().for_each(|&p| bounds.add(p)),
+                    None => pose_bounds(&self.asset.model, &self.pose, &mut bounds),
+                }
                 let camera = Camera::framing(&bounds, yaw_deg, pitch_deg, None);
                 (
                     vec![Reply::Framing {
@@ -288,6 +307,29 @@ impl Session {
         let mode: LoopMode = config.loop_mode.parse().map_err(|e| format!("loop: {e}"))?;
         if self.asset.sprite.is_some() {
             return self.configure_sprite(config, mode);
+        }
+        if let Some(cache) = &self.asset.point_cache {
+            if config.clip != 0
+                || config.blend.is_some()
+                || config.fade.is_some()
+                || config.root_motion.is_some()
+            {
+                return Err(
+                    "a point cache has one clip and no blends, fades or root motion".into(),
+                );
+            }
+            let duration = f64::from(cache.duration_secs());
+            let playback = cache
+                .playback(0.0, config.rate, mode, None)
+                .map_err(|e| e.to_string())?;
+            let legs = if mode == LoopMode::PingPong { 2.0 } else { 1.0 };
+            let rate = if config.rate.abs() > 0.0 {
+                config.rate.abs()
+            } else {
+                1.0
+            };
+            self.point_cache = Some((playback, vec![glam::Vec3::ZERO; cache.vertex_count()]));
+            return Ok(duration / rate * legs);
         }
         clip_name(config.clip)?;
         let mut rig = Rig::new(model.clone()).map_err(|e| e.to_string())?;
@@ -588,6 +630,24 @@ pub fn encode_pose(
         }
         for i in 0..model.len() {
             out.extend_from_slice(&errors.get(i).copied().unwrap_or(0.0).to_le_bytes());
+        }
+    }
+}
+
+/// Magic number of a point-cache frame (`MVC1`).
+pub const POINTS_MAGIC: u32 = u32::from_le_bytes(*b"MVC1");
+
+/// A point-cache frame: [`POINTS_MAGIC`], the vertex count N (`u32`), global and local
+/// time (`f64`, bytes 8..24), then N × 3 `f32` positions.
+pub fn encode_points(out: &mut Vec<u8>, t: f64, local_secs: f64, positions: &[glam::Vec3]) {
+    out.clear();
+    out.extend_from_slice(&POINTS_MAGIC.to_le_bytes());
+    out.extend_from_slice(&(positions.len() as u32).to_le_bytes());
+    out.extend_from_slice(&t.to_le_bytes());
+    out.extend_from_slice(&local_secs.to_le_bytes());
+    for p in positions {
+        for v in p.to_array() {
+            out.extend_from_slice(&v.to_le_bytes());
         }
     }
 }

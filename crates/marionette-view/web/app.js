@@ -8,6 +8,7 @@ import { Renderer, project } from './gl.js';
 
 const $ = (id) => document.getElementById(id);
 const POSE_MAGIC = 0x3150564d; // "MVP1"
+const POINTS_MAGIC = 0x3143564d; // "MVC1"
 const HEADER_BYTES = 72;
 const MAX_PATH_POINTS = 4000;
 
@@ -105,6 +106,21 @@ function onText(reply) {
 function onPose(buf) {
   state.inFlight = false;
   const h = new DataView(buf);
+  if (h.getUint32(0, true) === POINTS_MAGIC) {
+    const n = h.getUint32(4, true);
+    state.pose = {
+      t: h.getFloat64(8, true),
+      local: h.getFloat64(16, true),
+      progress: -1,
+      points: new Float32Array(buf, 24, n * 3),
+      weights: [],
+      generation: state.sentGeneration,
+    };
+    state.posesReceived++;
+    updateReadout();
+    while (waiting.length) waiting.shift()();
+    return;
+  }
   if (h.getUint32(0, true) !== POSE_MAGIC) return;
   const p = h.getUint32(4, true);
   const w = h.getUint32(8, true);
@@ -438,6 +454,13 @@ function tick(nowMs) {
   if (!poseCurrent()) requestPose();
   if (state.pose && state.pose.sprite) {
     drawSprite(state.pose.sprite);
+  } else if (state.pose && state.pose.points && renderer) {
+    const p = state.pose.points;
+    const points = [];
+    for (let i = 0; i < p.length; i += 3) points.push(p[i], p[i + 1], p[i + 2], 0.75, 0.78, 0.85, 1);
+    const o = overlay(new Float32Array([1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]));
+    renderer.pointSize = 3;
+    viewProj = renderer.draw(state.camera, new Float32Array(16), o.lines, [], points);
   } else if (state.pose && renderer) {
     renderer.modelMatrices = state.pose.model;
     renderer.setPose(state.pose.palettes, displayedWeights());

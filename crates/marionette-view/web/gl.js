@@ -391,7 +391,7 @@ export class Renderer {
     const { program, uniforms: u } = this.line;
     gl.useProgram(program);
     gl.uniformMatrix4fv(u.u_view_proj, false, vp);
-    gl.uniform1f(u.u_point_size, 7.0);
+    gl.uniform1f(u.u_point_size, this.pointSize || 7.0);
     gl.bindVertexArray(this.lineVao);
     gl.bindBuffer(gl.ARRAY_BUFFER, this.lineBuffer);
     gl.bufferData(gl.ARRAY_BUFFER, new Float32Array(data), gl.STREAM_DRAW);
