@@ -19,6 +19,7 @@ const profile = mkdtempSync(join(tmpdir(), 'marionette-chromium-'));
 const context = await chromium.launchPersistentContext(profile, {
   executablePath,
   headless: true,
+  timeout: 240000,
   viewport: { width: 1100, height: 760 },
   deviceScaleFactor: 1,
   args: [

@@ -61,6 +61,17 @@ fn browser_ready() -> Result<(), String> {
     Ok(())
 }
 
+/// One browser at a time: the tests of this file run in parallel threads, and several
+/// headless Chromiums beside a workspace build starve each other (pages time out).
+static ONE_BROWSER: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Holds [`ONE_BROWSER`] for a test (a failed test's poisoning is ignored).
+fn one_browser() -> std::sync::MutexGuard<'static, ()> {
+    ONE_BROWSER
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// Whether to run; prints the reason and returns false when skipping (never in CI).
 fn should_run(test: &str) -> bool {
     match browser_ready() {
@@ -239,6 +250,7 @@ fn fox_in_chromium_plays_scrubs_and_matches_render_sample_and_events() {
     if !should_run("fox_in_chromium") {
         return;
     }
+    let _browser = one_browser();
     let out = scratch("fox");
     let server = start_view(&["assets/gltf/Fox.glb", "--event", "step@0.2"]);
     let page = drive(&server.url, &out, "fox");
@@ -414,6 +426,7 @@ fn a_file_the_importer_refuses_shows_its_one_line_error_on_the_page() {
     if !should_run("bad_asset") {
         return;
     }
+    let _browser = one_browser();
     let out = scratch("bad");
     let bad = out.join("broken.glb");
     std::fs::write(&bad, b"glTF\x02\x00\x00\x00\xff\xff\xff\x7f").unwrap();
@@ -437,6 +450,7 @@ fn a_bvh_is_drawn_as_its_bones() {
     if !should_run("bvh_bones") {
         return;
     }
+    let _browser = one_browser();
     let out = scratch("bvh");
     let server = start_view(&["assets/bvh/131_03.bvh"]);
     let page = drive(&server.url, &out, "skeleton");
@@ -456,6 +470,7 @@ fn a_compressed_clip_is_compared_with_its_source_and_its_error_curve_drawn() {
     if !should_run("compare") {
         return;
     }
+    let _browser = one_browser();
     let out = scratch("compare");
     let mcc = out.join("walk.mcc");
     let fox = common::assets().join("gltf/Fox.glb").display().to_string();
@@ -541,6 +556,7 @@ fn a_sprite_sheet_plays_as_a_flipbook_of_the_frames_sample_prints() {
     if !should_run("sprite") {
         return;
     }
+    let _browser = one_browser();
     let out = scratch("sprite");
     let sheet = common::assets()
         .join("sprites/countAndColours.json")
@@ -608,6 +624,7 @@ fn a_point_cache_shows_the_positions_sample_prints() {
     if !should_run("point_cache") {
         return;
     }
+    let _browser = one_browser();
     let out = scratch("points");
     let cache = common::assets()
         .join("pointcache/cloth.mdd")

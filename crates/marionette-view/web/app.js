@@ -71,6 +71,7 @@ function onText(reply) {
     case 'configured':
       state.cycle = reply.cycle_secs;
       state.configured = true;
+      state.lastError = null;
       $('scrub').max = String(Math.max(state.cycle, 1e-3));
       $('error').hidden = true;
       drawMarkers();
@@ -88,7 +89,7 @@ function onText(reply) {
       state.pose = { t: reply.t, local: reply.local_secs, progress: -1, sprite: reply, generation: state.sentGeneration, weights: [] };
       state.posesReceived++;
       updateReadout();
-      while (waiting.length) waiting.shift()();
+      for (const f of waiting.splice(0)) f(); // each re-queues itself until its pose arrives
       break;
     case 'framing':
       state.camera.target = reply.target;
@@ -99,6 +100,7 @@ function onText(reply) {
     case 'error':
       showError(reply.message);
       state.inFlight = false;
+      for (const f of waiting.splice(0)) f();
       break;
   }
 }
@@ -118,7 +120,7 @@ function onPose(buf) {
     };
     state.posesReceived++;
     updateReadout();
-    while (waiting.length) waiting.shift()();
+    for (const f of waiting.splice(0)) f(); // each re-queues itself until its pose arrives
     return;
   }
   if (h.getUint32(0, true) !== POSE_MAGIC) return;
@@ -154,7 +156,7 @@ function onPose(buf) {
   updateReadout();
   updateMorphSliders();
   drawErrorCurve();
-  while (waiting.length) waiting.shift()();
+  for (const f of waiting.splice(0)) f(); // each re-queues itself until its pose arrives
 }
 
 function requestPose() {
@@ -170,11 +172,13 @@ function poseCurrent() {
   return state.pose && state.pose.t === state.t && state.pose.generation === state.generation;
 }
 
-// Resolves once a pose for the current time has arrived.
+// Resolves once a pose for the current time has arrived; rejects when the server answers
+// with an error instead.
 function poseSettled() {
-  return new Promise((resolve) => {
+  return new Promise((resolve, reject) => {
     const check = () => {
       if (poseCurrent() && !state.inFlight) resolve();
+      else if (state.lastError) reject(new Error(state.lastError));
       else waiting.push(check);
     };
     check();
