@@ -663,3 +663,28 @@ fn a_point_cache_shows_the_positions_sample_prints() {
     );
     assert!(drawn > 2000, "only {drawn} pixels drawn");
 }
+
+#[test]
+fn view_refuses_what_it_cannot_open_with_one_line_and_listens_on_loopback() {
+    let (code, _, err) = common::run(&["view", "Cargo.toml", "--port", "0"]);
+    assert_eq!(code, 1);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("unsupported file type '.toml'"), "{err}");
+    let (code, _, err) = common::run(&["view", "no/such/file.glb", "--port", "0"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("cannot read"), "{err}");
+    // Without a browser: the printed address is loopback and serves the description.
+    let server = start_view(&["assets/gltf/Fox.glb"]);
+    let addr = server
+        .url
+        .trim_start_matches("http://")
+        .trim_end_matches('/');
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    use std::io::{Read, Write};
+    s.write_all(b"GET /api/asset HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        .unwrap();
+    let mut body = String::new();
+    s.read_to_string(&mut body).unwrap();
+    assert!(body.starts_with("HTTP/1.1 200"), "{body}");
+    assert!(body.contains("\"Fox.glb\""));
+}

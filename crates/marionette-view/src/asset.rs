@@ -391,7 +391,14 @@ impl ViewAsset {
             "gltf" | "glb" => {
                 let g = marionette_gltf::load_with_root(path, asset_root)
                     .map_err(|e| import(e.to_string()))?;
-                let materials = marionette_gltf::load_materials_with_root(path, asset_root).ok();
+                let (materials, material_warning) =
+                    match marionette_gltf::load_materials_with_root(path, asset_root) {
+                        Ok(m) => (Some(m), None),
+                        Err(e) => (
+                            None,
+                            Some(format!("materials not read ({e}); drawing in grey")),
+                        ),
+                    };
                 let names = (0..g.model.skeleton.joint_count())
                     .map(|j| {
                         g.joint_to_node
@@ -409,6 +416,7 @@ impl ViewAsset {
                     .map(|(i, c)| c.name.clone().unwrap_or_else(|| format!("clip {i}")))
                     .collect();
                 let mut warnings = g.warnings.clone();
+                warnings.extend(material_warning);
                 if let Some(m) = &materials {
                     warnings.extend(m.warnings.iter().cloned());
                 }
