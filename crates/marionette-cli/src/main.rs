@@ -19,6 +19,7 @@ mod sprite_cmd;
 mod sprite_render;
 mod stats;
 mod timeline;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -70,6 +71,8 @@ enum Command {
     /// Put a clip from one skeleton onto a glTF character and write the character with the
     /// new clip appended (.glb).
     Retarget(retarget::RetargetArgs),
+    /// Serve a local web page that plays the file through the animator (see docs/VIEWER.md).
+    View(view::ViewArgs),
 }
 
 /// Headless, Mesa's Vulkan loader probes Wayland, and libwayland prints
@@ -136,6 +139,7 @@ fn main() -> ExitCode {
         Command::Events(args) => events::run(&args),
         Command::Convert(args) => convert::run(&args),
         Command::Retarget(args) => retarget::run(&args),
+        Command::View(args) => view::run(&args, load::asset_root()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

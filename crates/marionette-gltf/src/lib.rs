@@ -17,6 +17,7 @@ mod accessor;
 mod container;
 mod error;
 pub mod export;
+pub mod external;
 mod import;
 pub mod material;
 
