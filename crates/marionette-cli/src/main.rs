@@ -6,6 +6,7 @@ mod bench;
 mod compress;
 mod convert;
 mod events;
+mod ik_spec;
 mod info;
 mod load;
 mod playback_args;
