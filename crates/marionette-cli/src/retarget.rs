@@ -3,13 +3,14 @@
 
 use crate::convert::{append_clips, check_glb_out, read_gltf};
 use crate::load::{self, check_input, write_output};
-use marionette_retarget::{retarget, JointMap, RetargetError, RetargetSettings};
+use marionette_retarget::{retarget, JointMap, RetargetSettings};
 use std::path::PathBuf;
 
 /// What to do about foot contacts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum FeetMode {
-    /// Hold detected contacts on the target with two-bone IK (not available yet: an error).
+    /// Hold detected contacts on the target with two-bone IK (the foot's translation where
+    /// it is placed by position), blended in and out, feet kept above the ground.
     Auto,
     /// Transfer the motion as it is; contacts are only measured.
     Off,
@@ -29,7 +30,8 @@ pub struct RetargetArgs {
     /// it, same joint names, then the built-in conventions, are tried.
     #[arg(long)]
     pub map: Option<PathBuf>,
-    /// Foot contacts: `off` transfers the motion as it is and reports sliding.
+    /// Foot contacts: `off` transfers the motion as it is and reports sliding; `auto` holds
+    /// them on the target and reports the sliding that is left.
     #[arg(long, value_enum, default_value = "off")]
     pub feet: FeetMode,
     /// Name of the new clip (default: the source clip's name).
@@ -98,10 +100,7 @@ pub fn run(args: &RetargetArgs) -> Result<(), String> {
         },
         ..RetargetSettings::default()
     };
-    let result = retarget(src_skel, &clip, tgt_skel, &map, &settings).map_err(|e| match e {
-        RetargetError::FeetHoldUnavailable => "--feet auto: holding foot contacts needs the two-bone IK job, which is not available yet; use --feet off".to_string(),
-        e => e.to_string(),
-    })?;
+    let result = retarget(src_skel, &clip, tgt_skel, &map, &settings).map_err(|e| e.to_string())?;
     let glb = append_clips(&target, std::slice::from_ref(&result.clip))
         .map_err(|e| format!("{}: {e}", args.onto.display()))?;
     for w in &glb.warnings {

@@ -43,9 +43,6 @@ pub enum RetargetError {
         /// The hip joint's name.
         joint: String,
     },
-    #[error("holding foot contacts needs the two-bone IK job, which is not available yet; use FeetMode::Off (--feet off)")]
-    /// [`crate::FeetMode::Hold`] was asked for; contacts are detected and measured only.
-    FeetHoldUnavailable,
     #[error("source clip '{clip}': {reason}")]
     /// The clip does not fit the source skeleton or yields an invalid track.
     Clip {

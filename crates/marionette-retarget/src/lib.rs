@@ -20,7 +20,8 @@
 //!    at rest), in model space; the floor is y = 0 on both sides.
 //! 4. **Foot contacts** ([`contacts`]): detected on the source by height and speed, and
 //!    measured on the result: sliding during contacts in mm per frame, and how far feet go
-//!    below the floor.
+//!    below the floor; optionally held on the target with two-bone IK ([`feet`],
+//!    [`FeetMode::Hold`]).
 //!
 //! Conventions as in `marionette-core`: metres (target glTF units), seconds, radians,
 //! right-handed Y up, unit quaternions (x, y, z, w). The arithmetic runs in `f64`.
@@ -29,10 +30,12 @@
 
 pub mod contacts;
 mod error;
+pub mod feet;
 pub mod map;
 mod transfer;
 
 pub use contacts::{ContactSettings, FootReport};
 pub use error::RetargetError;
+pub use feet::{HOLD_BLEND_SECS, HOLD_SOFTEN};
 pub use map::{Convention, JointMap, MapSource, Role, CONVENTIONS};
 pub use transfer::{retarget, FeetMode, RetargetSettings, Retargeted};

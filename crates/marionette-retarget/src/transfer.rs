@@ -16,8 +16,9 @@ pub enum FeetMode {
     #[default]
     Off,
     /// Hold each contact on the target at [`FootReport::held_positions`] (two-bone IK on
-    /// [`FootReport::leg`], or the joint's own translation where it is placed by position).
-    /// Not available yet: [`retarget`] returns [`RetargetError::FeetHoldUnavailable`].
+    /// [`FootReport::leg`], or the joint's own translation where it is placed by position),
+    /// blended in and out at the contacts' ends, feet kept above the ground
+    /// ([`crate::feet`]); the reports measure the held result.
     Hold,
 }
 
@@ -103,9 +104,6 @@ pub fn retarget(
     map: &JointMap,
     settings: &RetargetSettings,
 ) -> Result<Retargeted, RetargetError> {
-    if settings.feet == FeetMode::Hold {
-        return Err(RetargetError::FeetHoldUnavailable);
-    }
     let (ns, nt) = (source.joint_count(), target.joint_count());
     let clip_error = |reason: String| RetargetError::Clip {
         clip: clip.name.clone(),
@@ -378,6 +376,51 @@ pub fn retarget(
         }
     }
 
+    let times_f64: Vec<f64> = times.iter().map(|&t| f64::from(t)).collect();
+    let mut feet: Vec<FootReport> = feet
+        .into_iter()
+        .map(|(j, k, ps, pt)| {
+            // Detection on the source path (scaled onto the target, so thresholds are in
+            // target hip heights).
+            let contacts = contacts::detect(&times_f64, &ps, h_t, &settings.contacts);
+            let held_positions = contacts::held_positions(&pt, &contacts);
+            // The leg: the foot's mapped parent chain, two joints up.
+            let mapped_above = |k: usize| {
+                let mut p = tp[k];
+                while p != NO_PARENT && src_of[p as usize].is_none() {
+                    p = tp[p as usize];
+                }
+                (p != NO_PARENT).then_some(p)
+            };
+            let leg = mapped_above(k)
+                .and_then(|lower| Some([mapped_above(lower as usize)?, lower, k as JointIndex]));
+            let (mean, max) = contacts::sliding_per_sample(&pt, &contacts);
+            let (source_mean, _) = contacts::sliding_per_sample(&ps, &contacts);
+            FootReport {
+                source_joint: source.names()[j].clone(),
+                target_joint: target.names()[k].clone(),
+                sliding_mean_mm: mean,
+                sliding_max_mm: max,
+                source_sliding_mean_mm: source_mean,
+                lowest_height: pt.iter().map(|p| p.y).fold(f64::INFINITY, f64::min),
+                contacts,
+                held_positions,
+                leg,
+            }
+        })
+        .collect();
+    if settings.feet == FeetMode::Hold {
+        let keys = crate::feet::Keys {
+            rotations: &mut rot_keys,
+            translations: &mut pos_keys,
+            scales: &scale_keys,
+        };
+        let held = crate::feet::hold(target, &times_f64, target_low, &feet, keys);
+        for (report, path) in feet.iter_mut().zip(&held) {
+            crate::feet::measure(report, path);
+        }
+    }
+
     let mut rotations = Vec::new();
     let mut translations = Vec::new();
     let mut scales = Vec::new();
@@ -434,39 +477,6 @@ pub fn retarget(
         Vec::new(),
     );
 
-    let times_f64: Vec<f64> = times.iter().map(|&t| f64::from(t)).collect();
-    let feet = feet
-        .into_iter()
-        .map(|(j, k, ps, pt)| {
-            // Detection on the source path (scaled onto the target, so thresholds are in
-            // target hip heights).
-            let contacts = contacts::detect(&times_f64, &ps, h_t, &settings.contacts);
-            let held_positions = contacts::held_positions(&pt, &contacts);
-            // The leg: the foot's mapped parent chain, two joints up.
-            let mapped_above = |k: usize| {
-                let mut p = tp[k];
-                while p != NO_PARENT && src_of[p as usize].is_none() {
-                    p = tp[p as usize];
-                }
-                (p != NO_PARENT).then_some(p)
-            };
-            let leg = mapped_above(k)
-                .and_then(|lower| Some([mapped_above(lower as usize)?, lower, k as JointIndex]));
-            let (mean, max) = contacts::sliding_per_sample(&pt, &contacts);
-            let (source_mean, _) = contacts::sliding_per_sample(&ps, &contacts);
-            FootReport {
-                source_joint: source.names()[j].clone(),
-                target_joint: target.names()[k].clone(),
-                sliding_mean_mm: mean,
-                sliding_max_mm: max,
-                source_sliding_mean_mm: source_mean,
-                lowest_height: pt.iter().map(|p| p.y).fold(f64::INFINITY, f64::min),
-                contacts,
-                held_positions,
-                leg,
-            }
-        })
-        .collect();
     Ok(Retargeted {
         clip: out,
         target_hips: target_hips as JointIndex,
