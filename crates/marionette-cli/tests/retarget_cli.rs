@@ -1,5 +1,5 @@
 //! `marionette retarget`: CMU walks onto RobotExpressive and CesiumMan (map files), with
-//! foot sliding during detected contacts reported; the written files pass the
+//! foot sliding during detected contacts reported, and held with `--feet auto`; the written files pass the
 //! glTF-Validator, keep the character's meshes, skins and clips, and read back with the
 //! new clip last, sample for sample; bad inputs are one-line errors with exit code 1.
 
@@ -137,6 +137,92 @@ fn cmu_walk_onto_robot_expressive_and_cesium_man() {
             );
         }
         written.push(out);
+    }
+    let files: Vec<&Path> = written.iter().map(PathBuf::as_path).collect();
+    validator::assert_valid(&files);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn cmu_takes_with_feet_auto_hold_their_contacts() {
+    let a = assets();
+    let dir = out_dir("feet-auto");
+    let mut written = Vec::new();
+    for take in ["131_01.bvh", "131_03.bvh"] {
+        let source = a.join("bvh").join(take);
+        for (character, map) in [
+            ("RobotExpressive.glb", "robot_expressive.toml"),
+            ("CesiumMan.glb", "cesium_man.toml"),
+        ] {
+            let onto = a.join("gltf").join(character);
+            let out = dir.join(format!("{take}_on_{character}"));
+            let map_path = a.join("retarget").join(map);
+            let (code, stdout, stderr) = run(&[
+                "retarget",
+                s(&source),
+                "--onto",
+                s(&onto),
+                "--map",
+                s(&map_path),
+                "--feet",
+                "auto",
+                "--out",
+                s(&out),
+                "--json",
+            ]);
+            assert_eq!(code, 0, "{take} on {character}: {stderr}");
+            let report: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+            // The written clip is the held one, sample for sample.
+            let original = marionette_gltf::load(&onto).unwrap();
+            let back = marionette_gltf::load(&out).unwrap();
+            let src = marionette_bvh::load_model(&source).unwrap();
+            let map = marionette_retarget::JointMap::from_toml(
+                &std::fs::read_to_string(&map_path).unwrap(),
+                &src.skeleton,
+                &original.model.skeleton,
+            )
+            .unwrap();
+            let settings = marionette_retarget::RetargetSettings {
+                feet: marionette_retarget::FeetMode::Hold,
+                ..Default::default()
+            };
+            let r = marionette_retarget::retarget(
+                &src.skeleton,
+                &src.clips[0],
+                &original.model.skeleton,
+                &map,
+                &settings,
+            )
+            .unwrap();
+            let n = original.model.clips.len();
+            let mut expected = original.model.clone();
+            expected.clips.push(r.clip.clone());
+            let e = motion_diff(&back.model, n, &expected, n, &r.times_secs);
+            assert!(
+                e <= 1e-6,
+                "{take} on {character}: the written clip differs by {e:e}"
+            );
+            for f in report["feet"].as_array().unwrap() {
+                let mean = f["sliding_mean_mm_per_frame"].as_f64().unwrap();
+                let max = f["sliding_max_mm_per_frame"].as_f64().unwrap();
+                let lowest = f["lowest_height_m"].as_f64().unwrap();
+                println!(
+                    "--feet auto, {take} on {character}: {} → {}: {} contact samples, sliding {mean:.3} mm/frame mean, {max:.3} max (source {:.2}), lowest {:.1} cm",
+                    f["source_joint"], f["target_joint"], f["contact_samples"],
+                    f["source_sliding_mean_mm_per_frame"].as_f64().unwrap(), 100.0 * lowest
+                );
+                assert!(mean <= 2.0, "{take} on {character}: {f}");
+                if f["source_joint"].as_str().unwrap().ends_with("Ankle") {
+                    // The held joints themselves.
+                    assert!(mean <= 0.2 && max <= 2.0, "{take} on {character}: {f}");
+                }
+                assert!(
+                    lowest >= -0.01,
+                    "{take} on {character}: below the floor: {f}"
+                );
+            }
+            written.push(out);
+        }
     }
     let files: Vec<&Path> = written.iter().map(PathBuf::as_path).collect();
     validator::assert_valid(&files);
@@ -305,22 +391,6 @@ fn bad_inputs_are_one_line_errors_naming_the_joints() {
             "RootNode",
             "give a map file",
         ],
-    );
-    // Foot-contact holding is not available yet.
-    one_line(
-        &[
-            "retarget",
-            s(&walk),
-            "--onto",
-            s(&robot),
-            "--map",
-            s(&a.join("retarget/robot_expressive.toml")),
-            "--feet",
-            "auto",
-            "--out",
-            s(&out),
-        ],
-        &["--feet auto", "not available yet"],
     );
     // A BVH is not a character to put clips on.
     one_line(
