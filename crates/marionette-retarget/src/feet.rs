@@ -16,7 +16,8 @@
 //! - **The knee** keeps its bending plane: the pole is the direction from the hip–ankle
 //!   line to the knee at that frame (the previous frame's where the leg is straight), and
 //!   the hinge axis comes from the same pose ([`mid_axis_from_pose`]); the chain is
-//!   softened ([`HOLD_SOFTEN`]) so a nearly straight leg does not snap.
+//!   softened as far as the pull goes ([`HOLD_SOFTEN`] at full pull) so a nearly
+//!   straight leg does not snap.
 //! - **The foot's model-space rotation** is kept from the unheld pose: only the upper and
 //!   lower leg turn, the foot's local rotation compensates.
 //!
@@ -34,8 +35,10 @@ use marionette_core::{JointIndex, Skeleton, Transform, NO_PARENT};
 /// 120 Hz; at least one frame).
 pub const HOLD_BLEND_SECS: f64 = 0.1;
 
-/// Softening of the held legs ([`TwoBoneSettings::soften`]): beyond this share of the
-/// leg's length the ankle falls gradually behind the target instead of snapping straight.
+/// Softening of the held legs at full pull ([`TwoBoneSettings::soften`]): beyond this
+/// share of the leg's length the ankle falls gradually behind the target instead of
+/// snapping straight. It scales with the pull (none where nothing pulls), so a leg the
+/// hold does not touch keeps its reach.
 pub const HOLD_SOFTEN: f32 = 0.97;
 
 /// The retargeted keys, per target joint (empty where the joint has no track).
