@@ -404,3 +404,51 @@ pub(crate) fn measure(report: &mut FootReport, positions: &[DVec3]) {
     report.sliding_max_mm = max;
     report.lowest_height = positions.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report(contacts: &[bool], positions: &[DVec3]) -> FootReport {
+        FootReport {
+            source_joint: "a".into(),
+            target_joint: "b".into(),
+            contacts: contacts.to_vec(),
+            sliding_mean_mm: 0.0,
+            sliding_max_mm: 0.0,
+            source_sliding_mean_mm: 0.0,
+            lowest_height: 0.0,
+            held_positions: contacts::held_positions(positions, contacts),
+            leg: None,
+        }
+    }
+
+    #[test]
+    fn pulls_fade_over_the_blend_and_short_gaps_are_bridged() {
+        // Contacts 10..20 and 23..30 (a 3-frame gap), then 60..70; x = frame index.
+        let contacts: Vec<bool> = (0..80)
+            .map(|f| (10..20).contains(&f) || (23..30).contains(&f) || (60..70).contains(&f))
+            .collect();
+        let positions: Vec<DVec3> = (0..80).map(|f| DVec3::new(f as f64, 0.0, 0.0)).collect();
+        let r = report(&contacts, &positions);
+        let held = bridged(&r, 2);
+        // The second contact and the gap continue the first hold.
+        assert!((10..30).all(|f| held[f] == Some(DVec3::new(10.0, 0.0, 0.0))));
+        assert_eq!(held[60], Some(DVec3::new(60.0, 0.0, 0.0)));
+        assert_eq!(held[30], None);
+        let p = pulls(&held, 2);
+        // Inside: full pull; fading over 2 frames after (smoothstep of 2/3, 1/3), none beyond.
+        assert_eq!(p[15][0].0, 1.0);
+        assert!((p[30][0].0 - smoothstep(2.0 / 3.0)).abs() < 1e-12);
+        assert!((p[31][0].0 - smoothstep(1.0 / 3.0)).abs() < 1e-12);
+        assert_eq!(p[32][0].0, 0.0);
+        // Fading in before the third contact, towards its position.
+        assert!((p[59][1].0 - smoothstep(2.0 / 3.0)).abs() < 1e-12);
+        assert_eq!(p[59][1].1, DVec3::new(60.0, 0.0, 0.0));
+        assert_eq!(p[57][1].0, 0.0);
+        // Pulled positions are continuous at the blend's ends.
+        let u = DVec3::new(5.0, 0.0, 0.0);
+        assert_eq!(pulled(u, &p[32]), u);
+        assert_eq!(pulled(u, &p[15]), DVec3::new(10.0, 0.0, 0.0));
+    }
+}
