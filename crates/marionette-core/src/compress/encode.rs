@@ -796,14 +796,39 @@ fn track_inputs(
     let verts = shell(shell_units);
     let parents = skeleton.parents();
 
-    // Reach of every joint: a bound on the distance from its origin to any shell vertex of
-    // it or of a descendant, over samples. Per sample, bottom-up (children come after their
-    // parent): its own shell vertices exactly, each child through the triangle inequality
-    // |p − a| ≤ |c − a| + reach(c). Linear in joints (no ancestor walks), and never below
-    // the exact value, so the budgets derived from it stay conservative.
+    // Reach of every joint: the farthest shell vertex of it or of a descendant, over
+    // samples. Exact (each vertex against each of its joint's ancestors) while that walk
+    // costs at most `MAX_EXACT_REACH_WORK` distances per sample — every real rig. Past it
+    // (chains thousands deep), a bound per sample, bottom-up (children come after their
+    // parent): own vertices exactly, each child through the triangle inequality
+    // |p − a| ≤ |c − a| + reach(c). Linear in joints, never below the exact value, so the
+    // budgets derived from it stay conservative.
+    let mut depth = vec![0usize; j];
+    for k in 0..j {
+        if parents[k] != NO_PARENT {
+            depth[k] = depth[parents[k] as usize] + 1;
+        }
+    }
+    let walk: usize = depth.iter().map(|d| d + 1).sum::<usize>() * verts.len();
     let mut reach = vec![shell_units; j];
     let mut reach_here = vec![0.0f32; j];
     for m in grid.eval_model.chunks(j.max(1)) {
+        if walk <= MAX_EXACT_REACH_WORK {
+            for d in 0..j {
+                for v in verts {
+                    let p = m[d].transform_point3(v);
+                    let mut a = d as u32;
+                    while a != NO_PARENT {
+                        let r = p.distance(m[a as usize].w_axis.truncate());
+                        if r > reach[a as usize] {
+                            reach[a as usize] = r;
+                        }
+                        a = parents[a as usize];
+                    }
+                }
+            }
+            continue;
+        }
         for (d, r) in reach_here.iter_mut().enumerate() {
             let origin = m[d].w_axis.truncate();
             *r = verts
@@ -1231,6 +1256,10 @@ pub fn compress(
 
 /// Rounds of the relaxation pass.
 const RELAX_ROUNDS: usize = 3;
+
+/// Most distances per sample the exact reach pass may compute (vertices × ancestors, summed
+/// over joints); deeper hierarchies use the linear bound (see `track_inputs`).
+const MAX_EXACT_REACH_WORK: usize = 1 << 18;
 
 /// Most `(sample, joint)` error evaluations the repair and relaxation searches may spend
 /// together (≈ seconds): what keeps compression linear in joints on huge skeletons. Clips of

@@ -345,6 +345,8 @@ fn deep_chains_compress_in_linear_work() {
         "{:?}",
         report.error
     );
+}
+
 /// Per-joint errors: their largest is the evaluator's maximum at every time, each is within
 /// the threshold, and a short output buffer is an error.
 #[test]
