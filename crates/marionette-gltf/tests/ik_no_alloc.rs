@@ -1,8 +1,8 @@
 //! The IK step allocates nothing: 1,000 animator updates of arnaud walking with every kind
 //! of IK job running (two-bone leg, head aim, look-at chain, FABRIK and CCD arm chains
 //! with limits, foot placement on a height field) and new goals set before each update,
-//! under a counting global allocator. (One test in this binary, so no other test's
-//! allocations are counted.)
+//! under a counting global allocator that counts this thread's allocations
+//! (`common/counting_alloc.rs`).
 
 use glam::{Mat4, Vec3};
 use marionette_core::animator::{Animator, IkGoal, IkJob, IkStep, MotionId, Play, Rig};
@@ -10,29 +10,11 @@ use marionette_core::ik::{
     mid_axis_from_pose, AimAxes, AimGoal, AimIk, ChainIk, ChainSettings, ChainSolver,
     FootPlacement, Ground, JointLimit, Leg, LookAtChain, TwoBoneGoal, TwoBoneIk, TwoBoneSettings,
 };
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::mine;
 
 #[test]
 fn ik_step_allocates_nothing() {
@@ -167,11 +149,11 @@ fn ik_step_allocates_nothing() {
         a.update(1.0 / 60.0);
     };
     frame(0, &mut a); // warm-up: the thread's scratch is sized by the first update
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = mine();
     for f in 1..=1000 {
         frame(f, &mut a);
     }
-    let n = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    let n = mine() - before;
     assert_eq!(n, 0, "1,000 updates with IK allocated {n} times");
     // The jobs did run.
     assert!(a.ik().unwrap().outcome(two_bone).reached);

@@ -1,9 +1,8 @@
 //! Hot paths allocate nothing: a counting global allocator around sampling, blending,
 //! local-to-model, palettes (scalar and SoA paths), vertex skinning, morphing and a whole
 //! crowd update. (One test in this binary, so no other test's allocations are counted.)
-//! Single-threaded paths count the allocations of the calling thread only: idle worker
-//! threads of rayon's global pool (the importer uses it) may allocate at any moment. The
-//! crowd, which runs on a pool, counts every thread's.
+//! Single-threaded paths count the calling thread's allocations, the crowd (on a pool)
+//! every thread's (`common/counting_alloc.rs`).
 
 use marionette_core::blend::lerp_poses;
 use marionette_core::crowd::{Crowd, TwoClipState};
@@ -15,44 +14,9 @@ use marionette_core::soa::{
     lerp_soa_poses, sample_soa, AffinePalette, SoaClip, SoaCursor, SoaLocalToModelJob, SoaTransform,
 };
 use marionette_core::{SamplingContext, SamplingJob};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-/// Allocations of every thread.
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    /// Allocations of this thread (const-initialized, no destructor: usable in the allocator).
-    static MINE: Cell<usize> = const { Cell::new(0) };
-}
-
-fn note_allocation() {
-    ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-    let _ = MINE.try_with(|c| c.set(c.get() + 1));
-}
-
-/// Allocations made so far by the calling thread.
-fn mine() -> usize {
-    MINE.with(Cell::get)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note_allocation();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note_allocation();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "common/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::{all, mine};
 
 /// Runs `f` once to warm up (first calls may size scratch buffers), then asserts that ten
 /// more runs allocate nothing on this thread.
@@ -69,11 +33,11 @@ fn count(what: &str, mut f: impl FnMut()) {
 /// Like [`count`], counting every thread's allocations (for work spread over a pool).
 fn count_all_threads(what: &str, mut f: impl FnMut()) {
     f();
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = all();
     for _ in 0..10 {
         f();
     }
-    let n = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    let n = all() - before;
     assert_eq!(n, 0, "{what} allocated {n} times in 10 runs");
 }
 
