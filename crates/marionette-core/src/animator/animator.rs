@@ -103,6 +103,15 @@ pub struct Animator {
     ik: Option<Box<IkStep>>,
 }
 
+/// A step as the animator takes it: negative and non-finite steps are steps of 0.
+fn step_secs(dt_secs: f64) -> f64 {
+    if dt_secs.is_finite() {
+        dt_secs.max(0.0)
+    } else {
+        0.0
+    }
+}
+
 impl Animator {
     /// An animator of `rig` with `layers` (at least one), at character time 0, keeping
     /// every output.
@@ -386,13 +395,8 @@ impl Animator {
     /// Advances by `dt_secs` (game time; non-finite or negative steps count as 0) and
     /// computes the outputs. Allocates nothing.
     pub fn update(&mut self, dt_secs: f64) {
-        let dt = if dt_secs.is_finite() {
-            dt_secs.max(0.0)
-        } else {
-            0.0
-        };
         self.events.clear();
-        self.step(dt);
+        self.step(step_secs(dt_secs));
         self.frame_root = self.root_delta;
     }
 
@@ -402,12 +406,7 @@ impl Animator {
     /// state machine's exit time), so the result does not depend on where the frame ends.
     /// Allocates nothing.
     pub fn update_more(&mut self, dt_secs: f64) {
-        let dt = if dt_secs.is_finite() {
-            dt_secs.max(0.0)
-        } else {
-            0.0
-        };
-        self.step(dt);
+        self.step(step_secs(dt_secs));
         self.root_delta = self.frame_root.then(&self.root_delta);
         self.frame_root = self.root_delta;
     }
