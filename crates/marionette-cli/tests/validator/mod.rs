@@ -19,25 +19,27 @@ pub struct Report {
     pub messages: Vec<String>,
 }
 
-/// Validates `files`. `None` (with the reason printed) only when `node` is absent and the
-/// run is not CI (`CI=true`); in CI a missing `node` or validator fails the test.
+/// Validates `files`. `None` (with the reason printed) only when `node` or the validator's
+/// packages (`npm ci` in `tools/gltf-validator`) are absent and the run is not CI
+/// (`CI=true`); in CI either missing fails the test.
 pub fn validate(files: &[&Path]) -> Option<Vec<Report>> {
     let ci = std::env::var("CI").is_ok_and(|v| v == "true");
-    let node = Command::new("node").arg("--version").output();
-    if node.is_err() {
-        assert!(
-            !ci,
-            "CI=true but `node` is not installed: the glTF-Validator cannot run"
-        );
-        eprintln!("skipped: `node` is not installed, so the Khronos glTF-Validator cannot run");
+    let dir = tool_dir();
+    let missing = if Command::new("node").arg("--version").output().is_err() {
+        Some("`node` is not installed".to_string())
+    } else if !dir.join("node_modules/gltf-validator").is_dir() {
+        Some(format!(
+            "the validator's packages are not installed (`npm ci` in {})",
+            dir.display()
+        ))
+    } else {
+        None
+    };
+    if let Some(reason) = missing {
+        assert!(!ci, "CI=true but {reason}: the glTF-Validator cannot run");
+        eprintln!("skipped: {reason}, so the Khronos glTF-Validator cannot run");
         return None;
     }
-    let dir = tool_dir();
-    assert!(
-        dir.join("node_modules/gltf-validator").is_dir(),
-        "the glTF-Validator is not installed: run `npm ci` in {}",
-        dir.display()
-    );
     let out = Command::new("node")
         .arg(dir.join("validate.js"))
         .args(files)
