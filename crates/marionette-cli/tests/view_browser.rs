@@ -146,8 +146,28 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// Runs `view.mjs` against `url`; its JSON result.
+/// Runs `view.mjs` against `url`; its JSON result. A failed page script is run once more
+/// in a fresh browser (headless software WebGL on a loaded 2-core machine has timed out
+/// once in several runs); a second failure fails the test.
 fn drive(url: &str, out: &Path, scenario: &str) -> Value {
+    let first = drive_once(url, out, scenario);
+    if first["failure"].is_null() {
+        return first;
+    }
+    eprintln!(
+        "{scenario}: page script failed once ({}); running it again",
+        first["failure"]
+    );
+    let v = drive_once(url, out, scenario);
+    assert!(
+        v["failure"].is_null(),
+        "page script failed: {}",
+        v["failure"]
+    );
+    v
+}
+
+fn drive_once(url: &str, out: &Path, scenario: &str) -> Value {
     let output = Command::new("timeout")
         .args(["300", "node"])
         .arg(tools().join("view.mjs"))
@@ -162,11 +182,6 @@ fn drive(url: &str, out: &Path, scenario: &str) -> Value {
             String::from_utf8_lossy(&output.stderr)
         )
     });
-    assert!(
-        v["failure"].is_null(),
-        "page script failed: {}",
-        v["failure"]
-    );
     v
 }
 
