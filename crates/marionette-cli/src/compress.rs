@@ -3,7 +3,8 @@
 use crate::load::load;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use marionette_core::compress::{
-    compress, guess_units, CompressedAsset, CompressionSettings, ContainerInfo, UNITS_PER_CM_METRES,
+    compress, guess_units, CompressedAsset, CompressionSettings, ContainerClip, ContainerInfo,
+    UNITS_PER_CM_METRES,
 };
 use rayon::prelude::*;
 use std::io::IsTerminal;
@@ -30,9 +31,9 @@ pub struct CompressArgs {
     /// of inch / 0.45 = 0.177165, inches, centimetres or millimetres), and printed.
     #[arg(long, allow_negative_numbers = true)]
     pub units_per_cm: Option<f32>,
-    /// Write `.mcc` compressed clips (skeleton + clip, readable by info/sample/render): a
-    /// file for a single clip, else a folder receiving `<file stem>.<clip index>.mcc`,
-    /// mirroring the subfolders of a folder argument.
+    /// Write `.mcc` containers (the skeleton and every compressed clip of a file, readable
+    /// by info/sample/render): a file for a single source file, else a folder receiving
+    /// `<file stem>.mcc`, mirroring the subfolders of a folder argument.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// One JSON object per clip (one per line) instead of the table.
@@ -57,9 +58,15 @@ struct Row {
     p99_error_cm: f32,
     share_under: f32,
     seconds: f64,
-    /// The `.mcc` container (only with `--out`).
+}
+
+/// One source file's rows and, with `--out`, its `.mcc` container.
+struct FileResult {
+    file: String,
+    rows: Vec<Row>,
+    /// The container's bytes (only with `--out`).
     bytes: Vec<u8>,
-    /// Output path for folder output, without `.<clip index>.mcc`.
+    /// Output path for folder output, without `.mcc`.
     out_stem: PathBuf,
 }
 
@@ -133,7 +140,7 @@ pub(crate) fn asset_units_per_cm(asset: &crate::load::Asset) -> f32 {
     asset_units(asset).0
 }
 
-fn compress_file(path: &Path, out_stem: &Path, args: &CompressArgs) -> Result<Vec<Row>, String> {
+fn compress_file(path: &Path, out_stem: &Path, args: &CompressArgs) -> Result<FileResult, String> {
     let asset = load(path)?;
     let (units_per_cm, units) = match args.units_per_cm {
         Some(u) => (u, format!("{u} units per cm (--units-per-cm)")),
@@ -153,7 +160,8 @@ fn compress_file(path: &Path, out_stem: &Path, args: &CompressArgs) -> Result<Ve
             .ok_or_else(|| format!("{}: no clip '{name}'", path.display()))?],
         None => (0..model.clips.len()).collect(),
     };
-    indices
+    let mut clips = Vec::new();
+    let rows = indices
         .into_iter()
         .map(|c| {
             let clip = &model.clips[c];
@@ -161,29 +169,18 @@ fn compress_file(path: &Path, out_stem: &Path, args: &CompressArgs) -> Result<Ve
             let (compressed, report) = compress(clip, &model.skeleton, &settings)
                 .map_err(|e| format!("{} clip {c}: {e}", path.display()))?;
             let seconds = start.elapsed().as_secs_f64();
-            let bytes = if args.out.is_some() {
-                let info = ContainerInfo {
-                    source_format: asset.format.to_string(),
-                    shell_distance_cm: settings.shell_distance_cm,
-                    error_threshold_cm: settings.error_threshold_cm,
-                    units_per_cm: settings.units_per_cm,
-                    max_error_cm: report.error.max_cm,
-                    p99_error_cm: report.error.p99_cm,
-                    raw_bytes: report.raw_bytes as u64,
-                };
-                CompressedAsset::new(
-                    model.skeleton.clone(),
-                    model.morph_slots.clone(),
-                    model.rest_weights().to_vec(),
-                    clip.name.clone(),
-                    info,
-                    compressed,
-                )
-                .map_err(|e| format!("{} clip {c}: {e}", path.display()))?
-                .to_bytes()
-            } else {
-                Vec::new()
-            };
+            if args.out.is_some() {
+                let mut entry = ContainerClip::new(clip, compressed, &report);
+                if entry.name.is_empty() {
+                    entry.name = asset
+                        .clip_names
+                        .get(c)
+                        .cloned()
+                        .flatten()
+                        .unwrap_or_default();
+                }
+                clips.push(entry);
+            }
             Ok(Row {
                 file: path.display().to_string(),
                 clip: asset
@@ -204,11 +201,23 @@ fn compress_file(path: &Path, out_stem: &Path, args: &CompressArgs) -> Result<Ve
                 p99_error_cm: report.error.p99_cm,
                 share_under: report.error.share_under_threshold,
                 seconds,
-                bytes,
-                out_stem: out_stem.to_path_buf(),
             })
         })
-        .collect()
+        .collect::<Result<Vec<Row>, String>>()?;
+    let bytes = if clips.is_empty() {
+        Vec::new()
+    } else {
+        let info = ContainerInfo::new(&settings, asset.format);
+        CompressedAsset::for_model(model, info, clips)
+            .map_err(|e| format!("{}: {e}", path.display()))?
+            .to_bytes()
+    };
+    Ok(FileResult {
+        file: path.display().to_string(),
+        rows,
+        bytes,
+        out_stem: out_stem.to_path_buf(),
+    })
 }
 
 /// Runs the command.
@@ -243,7 +252,7 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
     } else {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
-    let results: Vec<Result<Vec<Row>, String>> = files
+    let results: Vec<Result<FileResult, String>> = files
         .par_iter()
         .map(|(f, out_stem)| {
             let r = compress_file(f, out_stem, args);
@@ -252,17 +261,18 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
         })
         .collect();
     bar.finish_and_clear();
-    let mut rows = Vec::new();
+    let mut done = Vec::new();
     let mut failures = Vec::new();
     for r in results {
         match r {
-            Ok(mut v) => rows.append(&mut v),
+            Ok(v) => done.push(v),
             Err(e) => failures.push(e),
         }
     }
     if let Some(out) = &args.out {
-        write_outputs(out, &rows)?;
+        write_outputs(out, &done)?;
     }
+    let rows: Vec<&Row> = done.iter().flat_map(|f| &f.rows).collect();
     if args.json {
         for r in &rows {
             let v = serde_json::json!({
@@ -351,27 +361,28 @@ fn check_out(out: &Path) -> Result<(), String> {
     }
 }
 
-fn write_outputs(out: &Path, rows: &[Row]) -> Result<(), String> {
+fn write_outputs(out: &Path, files: &[FileResult]) -> Result<(), String> {
     let is_file = !out.is_dir()
         && (out.exists()
             || out
                 .extension()
                 .is_some_and(|e| e.eq_ignore_ascii_case("mcc")));
-    if rows.len() == 1 && !out.is_dir() {
-        return crate::load::write_output(out, &rows[0].bytes);
+    let files: Vec<&FileResult> = files.iter().filter(|f| !f.bytes.is_empty()).collect();
+    if files.len() == 1 && !out.is_dir() {
+        return crate::load::write_output(out, &files[0].bytes);
     }
     if is_file {
         return Err(format!(
-            "--out {} is a file, but there are {} clips (give a folder)",
+            "--out {} is a file, but there are {} source files (give a folder)",
             out.display(),
-            rows.len()
+            files.len()
         ));
     }
     let mut seen = std::collections::HashMap::new();
-    let mut paths = Vec::with_capacity(rows.len());
-    for r in rows {
+    let mut paths = Vec::with_capacity(files.len());
+    for r in &files {
         let mut name = r.out_stem.clone().into_os_string();
-        name.push(format!(".{}.mcc", r.clip_index));
+        name.push(".mcc");
         let path = out.join(name);
         if let Some(other) = seen.insert(path.clone(), &r.file) {
             return Err(format!(
@@ -382,7 +393,7 @@ fn write_outputs(out: &Path, rows: &[Row]) -> Result<(), String> {
         }
         paths.push(path);
     }
-    for (r, path) in rows.iter().zip(paths) {
+    for (r, path) in files.iter().zip(paths) {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         }

@@ -24,16 +24,29 @@ struct Info {
 struct CompressedInfo {
     source_format: String,
     file_bytes: usize,
+    container_version: u16,
+    shell_cm: f32,
+    error_bound_cm: f32,
+    units_per_cm: f32,
+    clips: Vec<CompressedClipInfo>,
+}
+
+#[derive(Serialize)]
+struct CompressedClipInfo {
+    index: usize,
+    name: String,
     compressed_bytes: usize,
     raw_bytes: u64,
+    /// Raw (ACL's count) over compressed bytes.
     ratio: f64,
+    /// The source's own key bytes, where the file records them.
+    source_key_bytes: Option<u64>,
+    /// Source key bytes over compressed bytes.
+    ratio_vs_source: Option<f64>,
     samples: u32,
     sample_rate_hz: f32,
     tracks: usize,
     weight_tracks: usize,
-    shell_cm: f32,
-    error_bound_cm: f32,
-    units_per_cm: f32,
     max_error_cm: f32,
     p99_error_cm: f32,
 }
@@ -46,24 +59,40 @@ fn compressed_info(path: &Path) -> Result<Option<CompressedInfo>, String> {
     if !is_mcc {
         return Ok(None);
     }
-    let mcc = crate::load::read_mcc(path)?;
-    let c = &mcc.clip;
+    let (mcc, container_version) = crate::load::read_mcc_with_version(path)?;
     let i = &mcc.info;
+    let clips = mcc
+        .clips
+        .iter()
+        .enumerate()
+        .map(|(index, e)| {
+            let c = &e.clip;
+            let bytes = c.size_bytes().max(1) as f64;
+            CompressedClipInfo {
+                index,
+                name: e.name.clone(),
+                compressed_bytes: c.size_bytes(),
+                raw_bytes: e.raw_bytes,
+                ratio: e.raw_bytes as f64 / bytes,
+                source_key_bytes: e.source_key_bytes,
+                ratio_vs_source: e.source_key_bytes.map(|k| k as f64 / bytes),
+                samples: c.sample_count(),
+                sample_rate_hz: c.sample_rate_hz(),
+                tracks: c.tracks().len(),
+                weight_tracks: c.weight_tracks().len(),
+                max_error_cm: e.max_error_cm,
+                p99_error_cm: e.p99_error_cm,
+            }
+        })
+        .collect();
     Ok(Some(CompressedInfo {
         source_format: i.source_format.clone(),
         file_bytes: mcc.file_bytes(),
-        compressed_bytes: c.size_bytes(),
-        raw_bytes: i.raw_bytes,
-        ratio: i.raw_bytes as f64 / c.size_bytes().max(1) as f64,
-        samples: c.sample_count(),
-        sample_rate_hz: c.sample_rate_hz(),
-        tracks: c.tracks().len(),
-        weight_tracks: c.weight_tracks().len(),
+        container_version,
         shell_cm: i.shell_distance_cm,
         error_bound_cm: i.error_threshold_cm,
         units_per_cm: i.units_per_cm,
-        max_error_cm: i.max_error_cm,
-        p99_error_cm: i.p99_error_cm,
+        clips,
     }))
 }
 
@@ -223,14 +252,33 @@ pub fn run(path: &Path, json: bool) -> Result<(), String> {
     }
     if let Some(c) = &info.compressed {
         println!(
-            "  compressed from {}: {} B buffer ({} B file), raw {} B, ratio {:.2} : 1, {} samples at {} Hz, {} tracks",
-            c.source_format, c.compressed_bytes, c.file_bytes, c.raw_bytes, c.ratio, c.samples,
-            c.sample_rate_hz, c.tracks + c.weight_tracks
+            "  compressed from {}: {} clips in {} B (container version {}); error bound {} cm (shell {} cm, {} units/cm)",
+            c.source_format,
+            c.clips.len(),
+            c.file_bytes,
+            c.container_version,
+            c.error_bound_cm,
+            c.shell_cm,
+            c.units_per_cm
         );
-        println!(
-            "  error bound {} cm (shell {} cm, {} units/cm): measured max {:.5} cm, p99 {:.5} cm",
-            c.error_bound_cm, c.shell_cm, c.units_per_cm, c.max_error_cm, c.p99_error_cm
-        );
+        for k in &c.clips {
+            let source = match (k.source_key_bytes, k.ratio_vs_source) {
+                (Some(b), Some(r)) => format!(", source keys {b} B ({r:.2} : 1)"),
+                _ => String::new(),
+            };
+            println!(
+                "  compressed clip {}: {} B, raw {} B (ratio {:.2} : 1){source}, {} samples at {} Hz, {} tracks, measured max {:.5} cm, p99 {:.5} cm",
+                k.index,
+                k.compressed_bytes,
+                k.raw_bytes,
+                k.ratio,
+                k.samples,
+                k.sample_rate_hz,
+                k.tracks + k.weight_tracks,
+                k.max_error_cm,
+                k.p99_error_cm
+            );
+        }
     }
     for w in &info.warnings {
         println!("  warning: {w}");

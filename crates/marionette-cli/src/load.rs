@@ -143,18 +143,22 @@ fn load_bvh(path: &Path) -> Result<Asset, marionette_bvh::BvhError> {
     })
 }
 
-/// Reads and validates a `.mcc` compressed-clip container. Errors are one line.
-pub fn read_mcc(path: &Path) -> Result<marionette_core::compress::CompressedAsset, String> {
+/// Reads and validates a `.mcc` compressed-clip container, with the container version
+/// it was written in. Errors are one line.
+pub fn read_mcc_with_version(
+    path: &Path,
+) -> Result<(marionette_core::compress::CompressedAsset, u16), String> {
     let shown = path.display();
     let bytes = std::fs::read(path).map_err(|e| format!("{shown}: {}", io_reason(&e)))?;
-    marionette_core::compress::CompressedAsset::from_bytes(&bytes)
-        .map_err(|e| format!("{shown}: {e}"))
+    let asset = marionette_core::compress::CompressedAsset::from_bytes(&bytes)
+        .map_err(|e| format!("{shown}: {e}"))?;
+    Ok((asset, u16::from_le_bytes([bytes[4], bytes[5]])))
 }
 
-/// `.mcc`: nodes are the joints in skeleton order; one clip, decoded by the compressed
+/// `.mcc`: nodes are the joints in skeleton order; every clip decoded by the compressed
 /// sampler to one LINEAR key per grid sample (see docs/COMPRESSION.md); no meshes.
 fn load_mcc(path: &Path) -> Result<Asset, String> {
-    let mcc = read_mcc(path)?;
+    let (mcc, _) = read_mcc_with_version(path)?;
     let model = mcc.to_model().map_err(|e| with_path(path, e.to_string()))?;
     let nodes = model
         .skeleton
@@ -167,13 +171,21 @@ fn load_mcc(path: &Path) -> Result<Asset, String> {
             joint: i as JointIndex,
         })
         .collect();
-    let channels = mcc.clip.tracks().len() + mcc.clip.weight_tracks().len();
+    let clip_channels = mcc
+        .clips
+        .iter()
+        .map(|c| c.clip.tracks().len() + c.clip.weight_tracks().len())
+        .collect();
     Ok(Asset {
         format: "marionette compressed clip",
         nodes,
         instance_nodes: Vec::new(),
-        clip_names: vec![(!mcc.clip_name.is_empty()).then(|| mcc.clip_name.clone())],
-        clip_channels: vec![channels],
+        clip_names: mcc
+            .clips
+            .iter()
+            .map(|c| (!c.name.is_empty()).then(|| c.name.clone()))
+            .collect(),
+        clip_channels,
         scene_count: 1,
         node_count: model.skeleton.joint_count(),
         mesh_names: Vec::new(),

@@ -70,10 +70,11 @@ fn compress_a_folder_in_parallel_with_one_table_and_out_files() {
     assert!(out.starts_with("file"), "{out}");
     assert!(out.contains("total: 5 clips"), "{out}");
     for stem in ["01_01", "131_01", "131_03", "pirouette", "scaled_131_01"] {
-        let bytes = std::fs::read(dir.join(format!("{stem}.0.mcc"))).unwrap();
+        let bytes = std::fs::read(dir.join(format!("{stem}.mcc"))).unwrap();
         let mcc = marionette_core::compress::CompressedAsset::from_bytes(&bytes).unwrap();
-        assert_eq!(mcc.clip.name(), stem);
-        assert_eq!(mcc.clip_name, stem);
+        assert_eq!(mcc.clips.len(), 1);
+        assert_eq!(mcc.clips[0].clip.name(), stem);
+        assert_eq!(mcc.clips[0].name, stem);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -121,7 +121,7 @@ fn grid(mcc: &Path) -> (f64, u64) {
     let (code, out, err) = marionette(&["info", s(mcc), "--json"]);
     assert_eq!(code, Some(0), "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
-    let c = &v["compressed"];
+    let c = &v["compressed"]["clips"][0];
     (
         c["sample_rate_hz"].as_f64().unwrap(),
         c["samples"].as_u64().unwrap(),
@@ -160,9 +160,12 @@ fn bvh_take_round_trips_within_the_error_bound() {
     assert_eq!(v["joints"], 38);
     assert_eq!(v["clips"][0]["name"], "131_03");
     assert_eq!(v["clips"][0]["samples"], 1102);
-    let c = &v["compressed"];
+    let c = &v["compressed"]["clips"][0];
     assert!(c["ratio"].as_f64().unwrap() > 5.0, "{c}");
     assert!(c["max_error_cm"].as_f64().unwrap() <= 0.01, "{c}");
+    assert!(c["ratio_vs_source"].as_f64().unwrap() > 1.0, "{c}");
+    let c = &v["compressed"];
+    assert_eq!(c["container_version"], 2);
     assert_eq!(c["error_bound_cm"].as_f64().unwrap() as f32, 0.01);
     assert!(
         c["file_bytes"].as_u64().unwrap() == std::fs::metadata(&mcc).unwrap().len(),
@@ -307,10 +310,7 @@ fn folder_mode_recurses_into_subfolders_and_mirrors_them_in_out() {
         files.iter().any(|f| f.ends_with("AnimatedCube.gltf")),
         "{files:?}"
     );
-    for f in [
-        "BoxAnimated.0.mcc",
-        "nested/AnimatedCube/AnimatedCube.0.mcc",
-    ] {
+    for f in ["BoxAnimated.mcc", "nested/AnimatedCube/AnimatedCube.mcc"] {
         let path = out.join(f);
         let (code, info, err) = marionette(&["info", s(&path)]);
         assert_eq!(code, Some(0), "{f}: {err}");

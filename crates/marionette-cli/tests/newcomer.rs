@@ -466,7 +466,7 @@ fn compress_shows_paths_and_writes_atomically() {
     for sub in ["a", "b"] {
         let shown = dir.join(sub).join("take.bvh").display().to_string();
         assert!(stdout.contains(&shown), "{stdout} lacks {shown}");
-        assert_eq!(entries(&out.join(sub)), ["take.0.mcc"]);
+        assert_eq!(entries(&out.join(sub)), ["take.mcc"]);
     }
     assert!(err.is_empty(), "{err}");
 }

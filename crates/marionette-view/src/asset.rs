@@ -439,16 +439,23 @@ impl ViewAsset {
                     .map_err(|e| import(e.to_string()))?;
                 let model = mcc.to_model().map_err(|e| import(e.to_string()))?;
                 let names = model.skeleton.names().to_vec();
-                let name = if mcc.clip_name.is_empty() {
-                    "clip 0".to_string()
-                } else {
-                    mcc.clip_name.clone()
-                };
+                let clip_names = mcc
+                    .clips
+                    .iter()
+                    .enumerate()
+                    .map(|(i, c)| {
+                        if c.name.is_empty() {
+                            format!("clip {i}")
+                        } else {
+                            c.name.clone()
+                        }
+                    })
+                    .collect();
                 (
                     "marionette compressed clip",
                     model,
                     names,
-                    vec![name],
+                    clip_names,
                     None,
                     Vec::new(),
                 )
@@ -515,6 +522,9 @@ impl ViewAsset {
         };
         let bytes = std::fs::read(mcc).map_err(|e| fail(e.to_string()))?;
         let container = CompressedAsset::from_bytes(&bytes).map_err(|e| fail(e.to_string()))?;
+        // The container's first clip is the one compared (`compress --clip NAME --out` writes
+        // a container of one clip).
+        let entry = &container.clips[0];
         let source = &self.model;
         let names: Vec<&str> = self
             .description
@@ -524,17 +534,12 @@ impl ViewAsset {
             .collect();
         let source_clip = names
             .iter()
-            .position(|n| *n == container.clip_name)
-            .or_else(|| {
-                source
-                    .clips
-                    .iter()
-                    .position(|c| c.name == container.clip_name)
-            })
+            .position(|n| *n == entry.name)
+            .or_else(|| source.clips.iter().position(|c| c.name == entry.name))
             .ok_or_else(|| {
                 fail(format!(
                     "its clip '{}' is not among {}'s clips ({})",
-                    container.clip_name,
+                    entry.name,
                     self.description.file,
                     names.join(", ")
                 ))
@@ -547,9 +552,9 @@ impl ViewAsset {
             ..CompressionSettings::default()
         };
         let clip = &source.clips[source_clip];
-        let mut evaluator = ErrorEvaluator::new(clip, &source.skeleton, &container.clip, &settings)
+        let mut evaluator = ErrorEvaluator::new(clip, &source.skeleton, &entry.clip, &settings)
             .map_err(|e| fail(format!("does not fit {}: {e}", self.description.file)))?;
-        let points = (container.clip.sample_count() as usize * 8).clamp(64, MAX_CURVE_POINTS);
+        let points = (entry.clip.sample_count() as usize * 8).clamp(64, MAX_CURVE_POINTS);
         let mut curve_times = Vec::with_capacity(points);
         let mut curve_max_cm = Vec::with_capacity(points);
         for i in 0..points {
@@ -570,7 +575,7 @@ impl ViewAsset {
             clip: source_clip,
             threshold_cm: info.error_threshold_cm,
             shell_cm: info.shell_distance_cm,
-            recorded_max_cm: info.max_error_cm,
+            recorded_max_cm: entry.max_error_cm,
             curve_times,
             curve_max_cm,
         });

@@ -529,7 +529,7 @@ impl Session {
                 let mut evaluator = ErrorEvaluator::new(
                     &source.clips[cmp.source_clip],
                     &source.skeleton,
-                    &cmp.container.clip,
+                    &cmp.container.clips[0].clip,
                     &cmp.settings,
                 )
                 .map_err(|e| e.to_string())?;

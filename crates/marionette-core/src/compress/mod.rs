@@ -70,8 +70,9 @@ mod tests;
 
 pub use buffer::FormatError;
 pub use container::{
-    CompressedAsset, ContainerError, ContainerInfo, CONTAINER_EXTENSION, CONTAINER_MAGIC,
-    CONTAINER_VERSION,
+    source_key_bytes, CompressModelError, CompressedAsset, ContainerClip, ContainerError,
+    ContainerInfo, ContainerVersion, BUFFER_ALIGN, CONTAINER_EXTENSION, CONTAINER_MAGIC,
+    CONTAINER_VERSION, MAX_DECODED_BYTES,
 };
 pub use encode::{
     compress, measure_error, CompressionReport, ErrorEvaluator, ErrorStats, MAX_SAMPLES,

@@ -1,0 +1,144 @@
+//! Every `.mcc` container version this build reads, from committed files: each file under
+//! `tests/fixtures/mcc/` (named `v<version>_<what>.mcc`) must read, sample as recorded in its
+//! `.samples` file when it was written, and refuse any flipped byte with a one-line error.
+
+use marionette_core::compress::{CompressedAsset, ContainerVersion, DecompressionJob};
+use std::path::{Path, PathBuf};
+
+fn fixtures() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mcc");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcc"))
+        .collect();
+    files.sort();
+    files
+}
+
+fn version_of_name(path: &Path) -> u16 {
+    let name = path.file_name().unwrap().to_str().unwrap();
+    name[1..name.find('_').unwrap()].parse().unwrap()
+}
+
+/// One recorded sample: clip, time, joint (`None` for the weights), values.
+type Recorded = (usize, f32, Option<usize>, Vec<f32>);
+
+/// Recorded samples. Lines `time joint values…` or `time weights values…` sample the
+/// current clip, 0 until a line `clip N` names another.
+fn recorded(path: &Path) -> Vec<Recorded> {
+    let text = std::fs::read_to_string(path.with_extension("samples")).unwrap();
+    let mut clip = 0;
+    let mut out = Vec::new();
+    for l in text.lines() {
+        if l.starts_with('#') || l.trim().is_empty() {
+            continue;
+        }
+        if let Some(n) = l.strip_prefix("clip ") {
+            clip = n.trim().parse().unwrap();
+            continue;
+        }
+        let mut f = l.split_whitespace();
+        let time: f32 = f.next().unwrap().parse().unwrap();
+        let what = f.next().unwrap();
+        let joint = (what != "weights").then(|| what.parse().unwrap());
+        out.push((clip, time, joint, f.map(|v| v.parse().unwrap()).collect()));
+    }
+    out
+}
+
+#[test]
+fn every_version_has_a_fixture() {
+    let versions: Vec<u16> = fixtures().iter().map(|p| version_of_name(p)).collect();
+    for v in [ContainerVersion::V1, ContainerVersion::V2] {
+        assert!(versions.contains(&(v as u16)), "no fixture for {v:?}");
+    }
+    assert_eq!(
+        ContainerVersion::LATEST as u16,
+        *versions.iter().max().unwrap()
+    );
+}
+
+#[test]
+fn fixtures_read_and_sample_as_recorded() {
+    for path in fixtures() {
+        let bytes = std::fs::read(&path).unwrap();
+        let version = u16::from_le_bytes([bytes[4], bytes[5]]);
+        assert_eq!(version, version_of_name(&path), "{}", path.display());
+        let asset = CompressedAsset::from_bytes(&bytes)
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let offsets: Vec<u32> = asset.morph_slots.iter().map(|s| s.offset).collect();
+        let samples = recorded(&path);
+        assert!(samples.len() >= 5, "{}", path.display());
+        let mut clips_checked = vec![false; asset.clips.len()];
+        for (index, time, joint, values) in samples {
+            let clip = &asset.clips[index].clip;
+            clips_checked[index] = true;
+            let mut local = asset.skeleton.rest_pose().to_vec();
+            let mut weights = asset.rest_weights.clone();
+            DecompressionJob {
+                clip,
+                time,
+                local: &mut local,
+                weights: &mut weights,
+                weight_offsets: &offsets,
+            }
+            .run()
+            .unwrap();
+            let got: Vec<f32> = match joint {
+                Some(j) => {
+                    let x = local[j];
+                    let mut v = x.translation.to_array().to_vec();
+                    v.extend(x.rotation.to_array());
+                    v.extend(x.scale.to_array());
+                    v
+                }
+                None => weights,
+            };
+            assert_eq!(got.len(), values.len(), "{} t {time}", path.display());
+            for (g, w) in got.iter().zip(&values) {
+                // Written with `{:?}` (shortest round trip): the same decoder gives the same
+                // floats; 1e-6 relative leaves room for a reordered but equivalent decoder.
+                assert!(
+                    (g - w).abs() <= 1e-6 * w.abs().max(1.0),
+                    "{} t {time} joint {joint:?}: {g} vs recorded {w}",
+                    path.display()
+                );
+            }
+        }
+        assert!(
+            clips_checked.iter().all(|&c| c),
+            "{}: a clip without samples",
+            path.display()
+        );
+    }
+}
+
+#[test]
+fn a_flipped_byte_anywhere_is_refused_with_one_line() {
+    for path in fixtures() {
+        let bytes = std::fs::read(&path).unwrap();
+        let step = (bytes.len() / 200).max(1);
+        for at in (0..16).chain((16..bytes.len()).step_by(step)) {
+            for bit in [0x01u8, 0x80] {
+                let mut bad = bytes.clone();
+                bad[at] ^= bit;
+                let e = match CompressedAsset::from_bytes(&bad) {
+                    Ok(_) => panic!("{}: byte {at} ^ {bit:#x} was accepted", path.display()),
+                    Err(e) => e.to_string(),
+                };
+                assert!(e.starts_with("compressed clip file:"), "{e}");
+                assert!(!e.contains('\n'), "{e}");
+            }
+        }
+        for cut in [0, 1, 15, 16, bytes.len() / 2, bytes.len() - 1] {
+            let e = CompressedAsset::from_bytes(&bytes[..cut])
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.starts_with("compressed clip file:") && !e.contains('\n'),
+                "{e}"
+            );
+        }
+    }
+}
