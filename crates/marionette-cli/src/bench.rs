@@ -56,6 +56,9 @@ pub struct BenchArgs {
     /// Thread counts to time the crowd with (repeatable).
     #[arg(long = "threads", default_values_t = [1usize, 2])]
     pub threads: Vec<usize>,
+    /// Distinct clips (time-shifted variants of the clip) the compressed-clip crowd plays.
+    #[arg(long = "distinct-clips", default_value_t = 100)]
+    pub distinct_clips: usize,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -116,6 +119,9 @@ struct Report {
     /// Characters each running a 4-state machine with a 2D blend space, a transition in
     /// flight (see [`state_machine_crowd`]).
     state_machine_crowd: Vec<CrowdRow>,
+    /// The clip compressed (ACL's defaults, the asset's units) and sampled in place, and a
+    /// crowd playing distinct compressed clips (see [`crate::bench_compressed`]).
+    compressed: crate::bench_compressed::CompressedBlock,
     /// IK jobs per call on the blended pose (null without `LeftUpLeg`/`LeftLeg`/`LeftFoot`
     /// and `Head` joints).
     ik: Option<IkBlock>,
@@ -586,6 +592,21 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         &mut model_mats,
     );
     let ik = ik_block(model, &model_mats, &blended);
+    if args.distinct_clips == 0 || args.distinct_clips > 10_000 {
+        return Err(format!(
+            "--distinct-clips {}: between 1 and 10000",
+            args.distinct_clips
+        ));
+    }
+    let compressed = crate::bench_compressed::compressed_block(
+        model,
+        clip_a,
+        &settings,
+        args.distinct_clips,
+        &args.characters,
+        &args.threads,
+        &|f: &mut dyn FnMut()| median_ns(f),
+    )?;
     let report = Report {
         file: args.file.display().to_string(),
         clip: a.name.clone(),
@@ -624,6 +645,7 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
             crowd: animator_rows,
         },
         state_machine_crowd: state_machine_rows,
+        compressed,
         ik,
     };
     if args.json {
@@ -715,6 +737,30 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
         println!(
             "  state-machine crowd of {:>6}, {} thread(s): {:8.3} ms/frame",
             r.characters, r.threads, r.ms_per_frame
+        );
+    }
+    let c = &report.compressed;
+    println!(
+        "  compressed clip: {} bytes ({} as SoaClip), max error {:.4} cm; sampled in place: forward {:.0} ns, \
+         random {:.0} ns (SoaClip forward {:.0} ns)",
+        c.clip_bytes,
+        c.uncompressed_clip_bytes,
+        c.max_error_cm,
+        c.sample_forward_ns,
+        c.sample_random_ns,
+        c.uncompressed_forward_ns
+    );
+    for r in &c.crowd {
+        println!(
+            "  crowd of {:>6} on {} distinct clips ({} B compressed, {} B as SoaClips), {} thread(s): \
+             compressed {:8.3} ms/frame, uncompressed {:8.3} ms/frame (sampling only)",
+            r.characters,
+            c.distinct_clips,
+            c.crowd_clip_bytes,
+            c.crowd_uncompressed_clip_bytes,
+            r.threads,
+            r.compressed_ms_per_frame,
+            r.uncompressed_ms_per_frame
         );
     }
     if let Some(ik) = &report.ik {

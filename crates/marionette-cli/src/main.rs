@@ -3,6 +3,7 @@
 mod bake_cache;
 mod bake_sprites;
 mod bench;
+mod bench_compressed;
 mod compress;
 mod convert;
 mod events;

@@ -224,6 +224,25 @@ fn bench_json_has_every_stage() {
     assert!(q["max_error_cm"].as_f64().unwrap() <= 0.01);
     assert_eq!(v["crowd"][0]["characters"], 3);
     assert_eq!(v["crowd"][0]["threads"], 1);
+    // The compressed clip sampled in place, and the crowd of distinct compressed clips.
+    let c = &v["compressed"];
+    assert!(c["clip_bytes"].as_u64().unwrap() < c["uncompressed_clip_bytes"].as_u64().unwrap());
+    assert!(c["max_error_cm"].as_f64().unwrap() <= 0.01);
+    for k in [
+        "sample_forward_ns",
+        "sample_random_ns",
+        "uncompressed_forward_ns",
+    ] {
+        assert!(c[k].as_f64().unwrap() > 0.0, "{k}");
+    }
+    assert_eq!(c["distinct_clips"], 100);
+    let row = &c["crowd"][0];
+    assert_eq!(
+        (row["characters"].as_u64(), row["threads"].as_u64()),
+        (Some(3), Some(1))
+    );
+    assert!(row["compressed_ms_per_frame"].as_f64().unwrap() > 0.0);
+    assert!(row["uncompressed_ms_per_frame"].as_f64().unwrap() > 0.0);
     assert_one_line_error(
         &["bench", &asset("MorphPrimitivesTest.glb")],
         "no animations",

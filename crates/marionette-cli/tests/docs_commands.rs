@@ -344,13 +344,18 @@ fn plan(text: &str) -> Plan {
 /// Bounds a command that would be too slow for a test run; says how, if it did.
 ///
 /// `bench` times crowds of 1,000 and 10,000 characters on 1 and 2 threads by default: it
-/// runs here with `--characters 10 --threads 1` (unless the document gives sizes).
+/// runs here with `--characters 10 --threads 1 --distinct-clips 4` (unless the document
+/// gives sizes).
 fn bound(args: &mut Vec<String>) -> Option<String> {
     if args.first().map(String::as_str) != Some("bench") {
         return None;
     }
     let mut added = Vec::new();
-    for (flag, value) in [("--characters", "10"), ("--threads", "1")] {
+    for (flag, value) in [
+        ("--characters", "10"),
+        ("--threads", "1"),
+        ("--distinct-clips", "4"),
+    ] {
         if !args
             .iter()
             .any(|a| a == flag || a.starts_with(&format!("{flag}=")))

@@ -16,6 +16,8 @@ fn bench_reports_the_state_machine_crowd() {
         "5",
         "--threads",
         "1",
+        "--distinct-clips",
+        "2",
         "--json",
     ]);
     assert_eq!(code, 0, "{err}");

@@ -115,10 +115,7 @@ fn round_trips() {
     assert_eq!(b.find_clip("1"), Some(1));
     assert_eq!(b.find_clip("2"), None);
     // 31 keys on each of 3 tracks: 3 times, then 3 + 4 + 2 components per key (T, R, weights).
-    assert_eq!(
-        b.clips[0].source_key_bytes,
-        Some(4 * 31 * (3 + 3 + 4 + 2))
-    );
+    assert_eq!(b.clips[0].source_key_bytes, Some(4 * 31 * (3 + 3 + 4 + 2)));
 }
 
 #[test]
