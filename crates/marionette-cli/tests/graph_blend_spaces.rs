@@ -1,4 +1,4 @@
-//! Blend spaces from graph files: freeform and gradient-band 2D spaces and a grid, at a point's parameter,
+//! Blend spaces from graph files: freeform, gradient-band and polar gradient-band 2D spaces and a grid, at a point's parameter,
 //! show that clip alone (phase-synced: the space's cycle is that clip's), as
 //! `sample --clip` does.
 
@@ -77,11 +77,14 @@ fn a_space_at_a_points_parameter_is_that_clip() {
     let robot = assets().join("gltf/RobotExpressive.glb");
     let robot = robot.to_str().unwrap();
     let band = FREEFORM.replace("\"freeform\"", "\"band\"");
+    let polar = FREEFORM.replace("\"freeform\"", "\"polar_band\"");
     for (name, motion, x, y, clip) in [
         ("freeform_walk", FREEFORM, 0.0, 1.0, "Walking"),
         ("freeform_punch", FREEFORM, 1.0, 0.0, "Punch"),
         ("band_walk", &band, 0.0, 1.0, "Walking"),
         ("band_wave", &band, -1.0, 0.0, "Wave"),
+        ("polar_run", &polar, 0.0, 3.0, "Running"),
+        ("polar_idle", &polar, 0.0, 0.0, "Idle"),
         ("grid_walk", GRID, 0.0, 1.0, "Walking"),
         ("grid_no", GRID, 1.0, 1.0, "No"),
     ] {

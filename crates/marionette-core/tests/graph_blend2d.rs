@@ -1,4 +1,4 @@
-//! 2D blend spaces (freeform, gradient band, grid): weights are non-negative, sum to 1, are exactly one point's at that
+//! 2D blend spaces (freeform, gradient band, polar gradient band, grid): weights are non-negative, sum to 1, are exactly one point's at that
 //! point, and move continuously; a state machine's 2D state at a point's parameter shows
 //! that clip alone.
 
@@ -70,6 +70,34 @@ fn spaces() -> Vec<(String, BlendSpace2D)> {
         ])
         .unwrap(),
     ));
+    // Directional sets for polar bands: an idle at the origin, directions all round.
+    out.push((
+        "polar locomotion star".to_string(),
+        BlendSpace2D::polar_gradient_band(&[
+            (Vec2::new(0.0, 0.0), 0),
+            (Vec2::new(0.0, 1.5), 1),
+            (Vec2::new(0.0, 4.0), 2),
+            (Vec2::new(-1.5, 0.0), 3),
+            (Vec2::new(1.5, 0.0), 4),
+            (Vec2::new(0.0, -1.5), 5),
+        ])
+        .unwrap(),
+    ));
+    let mut rng = Rng(0xdead_beef_1234_5678);
+    for k in 0..10 {
+        // An idle, then 4 to 7 directions at most 120° apart, at random speeds.
+        let n = 4 + k % 4;
+        let mut pts = vec![(Vec2::ZERO, 0)];
+        for i in 0..n {
+            let a = (i as f32 + 0.4 * rng.next()) * std::f32::consts::TAU / n as f32;
+            let r = 0.5 + 2.5 * rng.next();
+            pts.push((Vec2::new(a.cos(), a.sin()) * r, i + 1));
+        }
+        out.push((
+            format!("random polar {k}"),
+            BlendSpace2D::polar_gradient_band(&pts).unwrap(),
+        ));
+    }
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     for k in 0..20 {
         let n = 3 + k % 6;

@@ -567,7 +567,7 @@ impl CharacterGraph {
                     let id = rig.add_blend_space_1d(name, &points).map_err(|e| bad(e.to_string()))?;
                     (id, params)
                 }
-                "freeform" | "band" => {
+                "freeform" | "band" | "polar_band" => {
                     let params = two_params(m)?;
                     let mut points = Vec::new();
                     for p in &m.points {
@@ -578,6 +578,8 @@ impl CharacterGraph {
                     }
 let space = if kind == "band" {
                         BlendSpace2D::gradient_band(&points)
+                    } else if kind == "polar_band" {
+                        BlendSpace2D::polar_gradient_band(&points)
                     } else {
                         BlendSpace2D::freeform(&points)
                     }
@@ -605,7 +607,7 @@ let space = if kind == "band" {
                 other => {
                     return Err(b.err(
                         &m.kind.span(),
-                        format!("motion '{name}': kind '{other}' (expected blend, space1d, freeform, band, grid or morph)"),
+                        format!("motion '{name}': kind '{other}' (expected blend, space1d, freeform, band, polar_band, grid or morph)"),
                     ))
                 }
             };

@@ -11,6 +11,16 @@
 //!   each point's influence is `hᵢ(p) = minⱼ clamp(1 − (p − pᵢ)·(pⱼ − pᵢ) / |pⱼ − pᵢ|², 0, 1)`,
 //!   normalized; smoother than triangles on sparse sets, no hull to leave. The nearest
 //!   point's `h` is always positive, so the sum never vanishes.
+//! * **Polar gradient band** ([`BlendSpace2D::polar_gradient_band`], Johansen's polar form,
+//!   for directional sets such as velocity points around an idle at the origin): the same
+//!   influences with `p − pᵢ` and `pⱼ − pᵢ` measured in polar terms — the change of
+//!   magnitude over the pair's mean magnitude, and the angle (times
+//!   [`POLAR_ANGLE_SCALE`]) — so that a direction between two points blends them at the
+//!   speed asked, instead of cutting the corner towards the centre. A point at the origin
+//!   has no direction: its pairs use the angle between the parameter and the other point.
+//!   Continuous wherever the parameter is off the origin when no point sits at the origin,
+//!   and everywhere when one does and the directions go all round (neighbours less than
+//!   180° apart).
 //! * **Grid** ([`BlendSpace2D::grid`]): one clip per cell corner of a cartesian grid,
 //!   bilinear weights, the parameter clamped to the grid.
 //!
@@ -42,6 +52,56 @@ enum Layout {
     Grid { xs: Vec<f32>, ys: Vec<f32> },
     /// Gradient bands (no structure beyond the points).
     Band,
+    /// Polar gradient bands.
+    PolarBand,
+}
+
+/// How much an angle (radians) counts against a relative change of magnitude in polar
+/// gradient bands (Johansen's and Unity's choice: 2).
+pub const POLAR_ANGLE_SCALE: f32 = 2.0;
+
+/// Below this length a point or parameter counts as the origin (no direction).
+const POLAR_ORIGIN: f32 = 1e-6;
+
+/// Unsigned angle between `a` and `b` (0 when either is at the origin).
+fn angle_between(a: Vec2, b: Vec2) -> f32 {
+    if a.length() < POLAR_ORIGIN || b.length() < POLAR_ORIGIN {
+        0.0
+    } else {
+        a.angle_to(b).abs()
+    }
+}
+
+/// The polar coordinates of `q − pᵢ` and `pⱼ − pᵢ` for the pair `(pᵢ, pⱼ)`.
+fn polar_pair(pi: Vec2, pj: Vec2, q: Vec2) -> (Vec2, Vec2) {
+    let (li, lj, lq) = (pi.length(), pj.length(), q.length());
+    let (a_ij, a_iq, scale) = if li < POLAR_ORIGIN {
+        (angle_between(q, pj), 0.0, 1.0)
+    } else if lj < POLAR_ORIGIN {
+        let a = angle_between(q, pi);
+        (a, a, 1.0)
+    } else {
+        let a_ij = angle_between(pi, pj);
+        let a_iq = if a_ij <= 0.0 {
+            0.0
+        } else if lq < POLAR_ORIGIN {
+            a_ij
+        } else {
+            let a = angle_between(pi, q);
+            // Signed towards pⱼ (nearly opposite pairs have no side: unsigned).
+            if a_ij < 0.99 * std::f32::consts::PI && cross(pi, q) * cross(pi, pj) < 0.0 {
+                -a
+            } else {
+                a
+            }
+        };
+        (a_ij, a_iq, POLAR_ANGLE_SCALE)
+    };
+    let mean = 0.5 * (li + lj);
+    (
+        Vec2::new((lq - li) / mean, a_iq * scale),
+        Vec2::new((lj - li) / mean, a_ij * scale),
+    )
 }
 
 /// Clips on a 2D parameter plane (see the module docs). At most [`MAX_MEMBERS`] points.
@@ -229,6 +289,16 @@ impl BlendSpace2D {
         })
     }
 
+    /// A polar gradient-band space over `(parameter, clip)` points (distinct, finite; 1 to
+    /// [`MAX_MEMBERS`]): for directional sets (see the module docs).
+    pub fn polar_gradient_band(points: &[(Vec2, usize)]) -> Result<BlendSpace2D, GraphError> {
+        Self::check_points(points)?;
+        Ok(BlendSpace2D {
+            points: points.to_vec(),
+            layout: Layout::PolarBand,
+        })
+    }
+
     /// A cartesian grid: `xs` and `ys` strictly increasing and finite, `clips` row-major
     /// (`clips[iy · xs.len() + ix]` at `(xs[ix], ys[iy])`), at most [`MAX_MEMBERS`] cells.
     pub fn grid(xs: &[f32], ys: &[f32], clips: &[usize]) -> Result<BlendSpace2D, GraphError> {
@@ -304,30 +374,8 @@ impl BlendSpace2D {
                 let x = (parameter - *origin).dot(*dir);
                 line_weights(order, at, x, out);
             }
-            Layout::Band => {
-                let mut sum = 0.0;
-                for (i, &(pi, _)) in self.points.iter().enumerate() {
-                    let mut h = 1.0f32;
-                    for (j, &(pj, _)) in self.points.iter().enumerate() {
-                        if i != j {
-                            let d = pj - pi;
-                            h = h.min(
-                                (1.0 - (parameter - pi).dot(d) / d.length_squared())
-                                    .clamp(0.0, 1.0),
-                            );
-                        }
-                    }
-                    out[i] = h;
-                    sum += h;
-                }
-                if sum > 0.0 {
-                    for w in out.iter_mut() {
-                        *w /= sum;
-                    }
-                } else {
-                    out[0] = 1.0;
-                }
-            }
+            Layout::Band => self.band_weights(parameter, out, |pi, pj, q| (q - pi, pj - pi)),
+            Layout::PolarBand => self.band_weights(parameter, out, polar_pair),
             Layout::Grid { xs, ys } => {
                 let (ix, fx) = axis_cell(xs, parameter.x);
                 let (iy, fy) = axis_cell(ys, parameter.y);
@@ -373,6 +421,44 @@ impl BlendSpace2D {
                 out[a as usize] += 1.0 - s;
                 out[b as usize] += s;
             }
+        }
+    }
+}
+
+impl BlendSpace2D {
+    /// Gradient-band weights, `coords(pᵢ, pⱼ, q)` giving `q − pᵢ` and `pⱼ − pᵢ` in the
+    /// band's terms. Where every influence vanishes (only possible in polar form, on sparse
+    /// sets) the nearest point takes the weight.
+    fn band_weights(
+        &self,
+        parameter: Vec2,
+        out: &mut [f32],
+        coords: impl Fn(Vec2, Vec2, Vec2) -> (Vec2, Vec2),
+    ) {
+        let mut sum = 0.0;
+        for (i, &(pi, _)) in self.points.iter().enumerate() {
+            let mut h = 1.0f32;
+            for (j, &(pj, _)) in self.points.iter().enumerate() {
+                if i != j {
+                    let (to_q, to_j) = coords(pi, pj, parameter);
+                    h = h.min((1.0 - to_q.dot(to_j) / to_j.length_squared()).clamp(0.0, 1.0));
+                }
+            }
+            out[i] = h;
+            sum += h;
+        }
+        if sum > 0.0 {
+            for w in out.iter_mut() {
+                *w /= sum;
+            }
+        } else {
+            let nearest = (0..self.points.len())
+                .min_by(|&a, &b| {
+                    let d = |i: usize| (self.points[i].0 - parameter).length_squared();
+                    d(a).total_cmp(&d(b))
+                })
+                .unwrap_or(0);
+            out[nearest] = 1.0;
         }
     }
 }
@@ -440,6 +526,48 @@ mod tests {
         let mut w = [0.0; 3];
         s.weights(Vec2::new(1.5, 3.0), &mut w);
         assert_eq!(w, [0.5, 0.0, 0.5]);
+    }
+
+    /// Around an idle at the origin, a direction between two points at their speed blends
+    /// them and keeps the speed better than the cartesian bands, which cut the corner
+    /// towards the idle.
+    #[test]
+    fn polar_bands_keep_the_speed_between_directions() {
+        let mut points = vec![(Vec2::ZERO, 0)];
+        for k in 0..6 {
+            let a = k as f32 * std::f32::consts::TAU / 6.0;
+            points.push((Vec2::new(a.cos(), a.sin()) * 2.0, k + 1));
+        }
+        let polar = BlendSpace2D::polar_gradient_band(&points).unwrap();
+        let cartesian = BlendSpace2D::gradient_band(&points).unwrap();
+        let speed = |s: &BlendSpace2D, q: Vec2| {
+            let mut w = [0.0; 8];
+            s.weights(q, &mut w);
+            points
+                .iter()
+                .zip(w)
+                .map(|(p, w)| p.0.length() * w)
+                .sum::<f32>()
+        };
+        for k in 0..60 {
+            let a = k as f32 * std::f32::consts::TAU / 60.0 + 0.01;
+            let q = Vec2::new(a.cos(), a.sin()) * 2.0;
+            let (sp, sc) = (speed(&polar, q), speed(&cartesian, q));
+            assert!(
+                (sp - 2.0).abs() <= (sc - 2.0).abs() + 1e-6,
+                "at {q}: {sp} vs {sc}"
+            );
+        }
+        // Halfway between two directions at their speed: the idle's share (Johansen's form:
+        // the origin pairs measure the parameter's full magnitude against the angle).
+        let q = Vec2::new(30f32.to_radians().cos(), 30f32.to_radians().sin()) * 2.0;
+        let mut w = [0.0; 8];
+        polar.weights(q, &mut w);
+        assert!((w[1] - w[2]).abs() < 1e-6, "{w:?}");
+        assert!(w[0] < 0.15 && w[1] > 0.4, "{w:?}");
+        let mut wc = [0.0; 8];
+        cartesian.weights(q, &mut wc);
+        assert!(w[0] < wc[0], "{w:?} vs {wc:?}");
     }
 
     #[test]

@@ -20,7 +20,7 @@ pub mod instance;
 mod machine;
 mod params;
 
-pub use blend2d::BlendSpace2D;
+pub use blend2d::{BlendSpace2D, POLAR_ANGLE_SCALE};
 pub use error::{GraphError, Place};
 pub use instance::{GraphInstance, MachineStatus, StateEvent, MAX_STATE_EVENTS};
 pub use machine::{
