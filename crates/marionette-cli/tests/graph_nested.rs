@@ -1,6 +1,6 @@
 //! A state that is a nested machine: entering it enters the machine's entry, its own
 //! transitions run inside, the outer transitions leave from any of its states, and the
-//! output names the inner state as `Outer/Inner`.
+//! output names the inner state as `Outer/Inner` — at any depth (`Outer/Middle/Inner`).
 
 mod common;
 use common::{assets, run};
@@ -128,6 +128,109 @@ fn a_missing_nested_machine_is_an_error_with_its_line() {
     let err = states("missing", &g, "", &["1"]).unwrap_err();
     assert!(
         err.contains("missing.toml:16: layer 'base' state 'Combat': no [[machine]] 'brawl'"),
+        "{err}"
+    );
+    assert_eq!(err.trim_end().lines().count(), 1);
+}
+
+/// Two levels: `Combat` is machine `combat`, whose state `Attack` is machine `attack`.
+const DEEP: &str = r#"parameters = [
+    { name = "fight", type = "bool", default = false },
+    { name = "jab", type = "trigger" },
+]
+
+[[layer]]
+name = "base"
+entry = "Idle"
+
+[[layer.state]]
+name = "Idle"
+motion = "Idle"
+
+[[layer.state]]
+name = "Combat"
+machine = "combat"
+
+[[layer.transition]]
+from = "Idle"
+to = "Combat"
+when = ["fight"]
+duration = 0.2
+
+[[layer.transition]]
+from = "Combat"
+to = "Idle"
+when = ["!fight"]
+duration = 0.3
+
+[[machine]]
+name = "combat"
+entry = "Guard"
+
+[[machine.state]]
+name = "Guard"
+motion = "Standing"
+
+[[machine.state]]
+name = "Attack"
+machine = "attack"
+
+[[machine.transition]]
+from = "Guard"
+to = "Attack"
+when = ["jab"]
+duration = 0.1
+
+[[machine]]
+name = "attack"
+entry = "Jab"
+
+[[machine.state]]
+name = "Jab"
+motion = "Punch"
+loop = "once"
+
+[[machine.state]]
+name = "Taunt"
+motion = "ThumbsUp"
+
+[[machine.transition]]
+from = "Jab"
+to = "Taunt"
+exit_time = 0.9
+duration = 0.1
+"#;
+
+#[test]
+fn machines_nest_two_levels_deep() {
+    let inputs = "[[input]]\ntime = 0.5\nfight = true\n\n[[input]]\ntime = 1.0\njab = true\n\n[[input]]\ntime = 3.0\nfight = false\n";
+    let s = states(
+        "deep",
+        DEEP,
+        inputs,
+        &["0.6", "0.9", "1.05", "2.5", "3.05", "3.5"],
+    )
+    .unwrap();
+    assert_eq!(s[0]["transition"]["to"], "Combat/Guard");
+    assert_eq!(s[1]["state"], "Combat/Guard");
+    // Entering `Attack` enters its entry, two levels down.
+    assert_eq!(s[2]["transition"]["to"], "Combat/Attack/Jab");
+    // The innermost machine's own transition ran (Jab's exit time, 0.9 of 0.83 s).
+    assert_eq!(s[3]["state"], "Combat/Attack/Taunt");
+    // The outermost transition leaves from the innermost state.
+    assert_eq!(s[4]["state"], "Combat/Attack/Taunt");
+    assert_eq!(s[4]["transition"]["to"], "Idle");
+    assert_eq!(s[5]["state"], "Idle");
+}
+
+#[test]
+fn a_machine_that_contains_itself_is_an_error_with_its_line() {
+    let g = DEEP.replace("motion = \"ThumbsUp\"", "machine = \"combat\"");
+    let err = states("cycle", &g, "", &["1"]).unwrap_err();
+    assert!(
+        err.contains(
+            "cycle.toml:59: machine 'attack' state 'Taunt': machine 'combat' contains itself (combat → attack → combat)"
+        ),
         "{err}"
     );
     assert_eq!(err.trim_end().lines().count(), 1);

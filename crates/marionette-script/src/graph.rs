@@ -667,7 +667,7 @@ let space = if kind == "band" {
                 ));
             }
             layers.push(spec_l);
-            let (flat_states, flat_transitions) = flatten(&b, lname, l, &spec.nested)?;
+            let (flat_states, flat_transitions, entry_name) = flatten(&b, lname, l, &spec.nested)?;
             // States.
             let mut states = Vec::new();
             let mut spans = Vec::new();
@@ -747,24 +747,6 @@ let space = if kind == "band" {
                             ),
                         )
                     })
-            };
-            let entry_name = match l
-                .states
-                .iter()
-                .find(|s| s.name.get_ref() == l.entry.get_ref())
-            {
-                Some(s) if s.machine.is_some() => {
-                    let m = spec.nested.iter().find(|m| {
-                        Some(m.name.get_ref()) == s.machine.as_ref().map(|x| x.get_ref())
-                    });
-                    m.map_or(l.entry.clone(), |m| {
-                        Spanned::new(
-                            l.entry.span(),
-                            format!("{}/{}", l.entry.get_ref(), m.entry.get_ref()),
-                        )
-                    })
-                }
-                _ => l.entry.clone(),
             };
             let entry = find_state(&entry_name, "entry")?;
             let mut transitions = Vec::new();
@@ -869,28 +851,88 @@ let space = if kind == "band" {
 /// A transition after flattening: from (a state, `None` for any state), to, its spec.
 type FlatTransition<'a> = (Option<Spanned<String>>, Spanned<String>, &'a TransitionFile);
 
-/// A layer's flattened states (name, spec) and transitions.
-type Flat<'a> = (Vec<(String, &'a StateFile)>, Vec<FlatTransition<'a>>);
+/// A layer's flattened states (name, spec) and transitions, and the state its entry leads to.
+type Flat<'a> = (
+    Vec<(String, &'a StateFile)>,
+    Vec<FlatTransition<'a>>,
+    Spanned<String>,
+);
 
-/// A layer's states and transitions with nested machines flattened: a state `S` that is
-/// machine `M` becomes the states `S/X` for each state `X` of `M`; transitions into `S`
-/// enter `M`'s entry, transitions out of `S` leave from each `S/X`, `M`'s own any-state
-/// transitions apply within `M` only.
+/// Most levels of machines inside machines (the layer's own counts as none).
+pub const MAX_NESTING: usize = 8;
+
+/// A layer's states and transitions with nested machines flattened, at any depth: a state
+/// `S` that is machine `M` becomes the states `S/X` for each state `X` of `M` (and
+/// `S/X/Y` where `X` is a machine in turn); transitions into `S` enter `M`'s entry (down to
+/// a state that plays a motion), transitions out of `S` leave from every state inside `S`,
+/// and `M`'s own any-state transitions apply within `M` only.
 fn flatten<'a>(
     b: &Builder,
     lname: &str,
     l: &'a LayerFile,
     nested: &'a [NestedFile],
 ) -> Result<Flat<'a>, ScriptError> {
+    let owner = Owner::Layer(lname);
+    let mut stack = Vec::new();
+    let level = flatten_level(
+        b,
+        &owner,
+        "",
+        &l.states,
+        &l.transitions,
+        &l.entry,
+        nested,
+        &mut stack,
+    )?;
+    Ok((
+        level.states,
+        level.transitions,
+        Spanned::new(l.entry.span(), level.entry),
+    ))
+}
+
+/// Whose states a level holds, for messages.
+enum Owner<'a> {
+    Layer(&'a str),
+    Machine(&'a str),
+}
+
+/// One machine's flattened states and transitions, with the state its entry leads to.
+struct Level<'a> {
+    states: Vec<(String, &'a StateFile)>,
+    transitions: Vec<FlatTransition<'a>>,
+    /// The flat name of the state (playing a motion) the level's entry leads to.
+    entry: String,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn flatten_level<'a>(
+    b: &Builder,
+    owner: &Owner<'_>,
+    prefix: &str,
+    level_states: &'a [StateFile],
+    level_transitions: &'a [TransitionFile],
+    entry: &Spanned<String>,
+    nested: &'a [NestedFile],
+    stack: &mut Vec<String>,
+) -> Result<Level<'a>, ScriptError> {
     let mut states: Vec<(String, &StateFile)> = Vec::new();
-    // Outer name -> (entry, inner names).
+    // Name at this level -> (the flat state entering it leads to, every flat state inside).
     let mut inside: HashMap<String, (String, Vec<String>)> = HashMap::new();
     let mut transitions: Vec<FlatTransition> = Vec::new();
     let spanned = |like: &Spanned<String>, text: String| Spanned::new(like.span(), text);
-    for s in &l.states {
+    let whose = match owner {
+        Owner::Layer(n) => format!("layer '{n}'"),
+        Owner::Machine(n) => format!("machine '{n}'"),
+    };
+    for s in level_states {
         let (sname, sspan) = words(&s.name);
+        let flat = format!("{prefix}{sname}");
         match (&s.motion, &s.machine) {
-            (Some(_), None) => states.push((sname.to_string(), s)),
+            (Some(_), None) => {
+                states.push((flat.clone(), s));
+                inside.insert(sname.to_string(), (flat.clone(), vec![flat]));
+            }
             (None, Some(mname)) => {
                 let m = nested
                     .iter()
@@ -899,92 +941,104 @@ fn flatten<'a>(
                         b.err(
                             &mname.span(),
                             format!(
-                                "layer '{lname}' state '{sname}': no [[machine]] '{}'",
+                                "{whose} state '{sname}': no [[machine]] '{}'",
                                 mname.get_ref()
                             ),
                         )
                     })?;
-                let mut names = Vec::new();
-                for st in &m.states {
-                    if st.motion.is_none() {
-                        return Err(b.err(
-                            &st.name.span(),
-                            format!(
-                                "machine '{}' state '{}': needs a `motion` (machines nest one level)",
-                                mname.get_ref(),
-                                st.name.get_ref()
-                            ),
-                        ));
-                    }
-                    let flat = format!("{sname}/{}", st.name.get_ref());
-                    states.push((flat.clone(), st));
-                    names.push(flat);
-                }
-                if !m
-                    .states
-                    .iter()
-                    .any(|st| st.name.get_ref() == m.entry.get_ref())
-                {
+                if stack.iter().any(|n| n == mname.get_ref()) {
                     return Err(b.err(
-                        &m.entry.span(),
+                        &mname.span(),
                         format!(
-                            "machine '{}': entry '{}' is not one of its states",
+                            "{whose} state '{sname}': machine '{}' contains itself ({} → {})",
                             mname.get_ref(),
-                            m.entry.get_ref()
+                            stack.join(" → "),
+                            mname.get_ref()
                         ),
                     ));
                 }
-                for t in &m.transitions {
-                    let to = spanned(&t.to, format!("{sname}/{}", t.to.get_ref()));
-                    if t.from.get_ref() == "*" {
-                        for n in names.iter().filter(|n| **n != *to.get_ref()) {
-                            transitions.push((Some(spanned(&t.from, n.clone())), to.clone(), t));
-                        }
-                    } else {
-                        let from = spanned(&t.from, format!("{sname}/{}", t.from.get_ref()));
-                        transitions.push((Some(from), to, t));
-                    }
+                if stack.len() >= MAX_NESTING {
+                    return Err(b.err(
+                        &mname.span(),
+                        format!(
+                            "{whose} state '{sname}': machines nest at most {MAX_NESTING} levels deep"
+                        ),
+                    ));
                 }
-                inside.insert(
-                    sname.to_string(),
-                    (format!("{sname}/{}", m.entry.get_ref()), names),
-                );
+                stack.push(mname.get_ref().clone());
+                let sub = flatten_level(
+                    b,
+                    &Owner::Machine(mname.get_ref()),
+                    &format!("{flat}/"),
+                    &m.states,
+                    &m.transitions,
+                    &m.entry,
+                    nested,
+                    stack,
+                )?;
+                stack.pop();
+                let names = sub.states.iter().map(|(n, _)| n.clone()).collect();
+                states.extend(sub.states);
+                transitions.extend(sub.transitions);
+                inside.insert(sname.to_string(), (sub.entry, names));
             }
             _ => {
                 return Err(b.err(
                     &sspan,
-                    format!("layer '{lname}' state '{sname}': give either `motion` or `machine`"),
+                    format!("{whose} state '{sname}': give either `motion` or `machine`"),
                 ))
             }
         }
     }
-    for t in &l.transitions {
+    let leaves: Vec<String> = states.iter().map(|(n, _)| n.clone()).collect();
+    for t in level_transitions {
         let to = match inside.get(t.to.get_ref()) {
             Some((entry, _)) => spanned(&t.to, entry.clone()),
-            None => t.to.clone(),
+            None => spanned(&t.to, format!("{prefix}{}", t.to.get_ref())),
         };
         if t.from.get_ref() == "*" {
-            transitions.push((None, to, t));
+            match owner {
+                // The layer's any-state: the core's, from any state.
+                Owner::Layer(_) => transitions.push((None, to, t)),
+                // A machine's: from each of its states (at any depth) but the target.
+                Owner::Machine(_) => {
+                    for n in leaves.iter().filter(|n| **n != *to.get_ref()) {
+                        transitions.push((Some(spanned(&t.from, n.clone())), to.clone(), t));
+                    }
+                }
+            }
         } else if let Some((_, names)) = inside.get(t.from.get_ref()) {
             for n in names {
                 transitions.push((Some(spanned(&t.from, n.clone())), to.clone(), t));
             }
         } else {
-            transitions.push((Some(t.from.clone()), to, t));
+            let from = spanned(&t.from, format!("{prefix}{}", t.from.get_ref()));
+            transitions.push((Some(from), to, t));
         }
     }
-    let entry_ok = states.iter().any(|(n, _)| n == l.entry.get_ref())
-        || inside.contains_key(l.entry.get_ref());
-    if !entry_ok {
-        let names: Vec<&str> = l.states.iter().map(|s| s.name.get_ref().as_str()).collect();
+    let Some((entry_flat, _)) = inside.get(entry.get_ref()) else {
+        let names: Vec<&str> = level_states
+            .iter()
+            .map(|s| s.name.get_ref().as_str())
+            .collect();
         return Err(b.err(
-            &l.entry.span(),
-            format!(
-                "layer '{lname}': entry '{}' is not a state (states: {})",
-                l.entry.get_ref(),
-                names.join(", ")
-            ),
+            &entry.span(),
+            match owner {
+                Owner::Layer(n) => format!(
+                    "layer '{n}': entry '{}' is not a state (states: {})",
+                    entry.get_ref(),
+                    names.join(", ")
+                ),
+                Owner::Machine(n) => format!(
+                    "machine '{n}': entry '{}' is not one of its states",
+                    entry.get_ref()
+                ),
+            },
         ));
-    }
-    Ok((states, transitions))
+    };
+    Ok(Level {
+        states,
+        transitions,
+        entry: entry_flat.clone(),
+    })
 }
