@@ -1,8 +1,80 @@
 #![no_main]
+//! `.mcc` containers and bare `MRNC` clip buffers from hostile bytes. The first byte picks
+//! the mode; the length and checksum fields are made to agree with the bytes in modes 1
+//! and 2 so that the structural checks run, not only the checksum. Whatever reads must
+//! then sample at any time without panicking (the sampler checks nothing per call).
 use libfuzzer_sys::fuzz_target;
+use marionette_core::compress::{CompressedAsset, CompressedClip, DecompressionJob};
+
+/// FNV-1a 32, as both formats checksum bytes `16..`.
+fn fnv(bytes: &[u8]) -> u32 {
+    let mut h: u32 = 0x811C_9DC5;
+    for &b in bytes {
+        h ^= b as u32;
+        h = h.wrapping_mul(0x0100_0193);
+    }
+    h
+}
+
+fn fix_header(bytes: &mut [u8]) {
+    if bytes.len() >= 16 {
+        let n = bytes.len() as u32;
+        bytes[8..12].copy_from_slice(&n.to_le_bytes());
+        let sum = fnv(&bytes[16..]);
+        bytes[12..16].copy_from_slice(&sum.to_le_bytes());
+    }
+}
+
+fn sample_everywhere(clip: &CompressedClip) {
+    let joints = clip.joint_count() as usize;
+    let mut local = vec![marionette_core::Transform::default(); joints];
+    let slots = clip
+        .weight_tracks()
+        .iter()
+        .map(|w| w.slot as usize + 1)
+        .max()
+        .unwrap_or(0);
+    let widths: u64 = clip.weight_tracks().iter().map(|w| u64::from(w.width)).sum();
+    if widths > 1 << 20 {
+        return;
+    }
+    // Every slot laid out one after another, wide enough for any track naming it.
+    let width = clip.weight_tracks().iter().map(|w| w.width).max().unwrap_or(0);
+    let offsets: Vec<u32> = (0..slots as u32).map(|s| s * width).collect();
+    let mut weights = vec![0.0f32; slots * width as usize];
+    let d = clip.duration_secs();
+    for t in [-1.0, 0.0, d * 0.37, d * 0.5, d, d + 1.0, 1e9] {
+        let _ = DecompressionJob {
+            clip,
+            time: t,
+            local: &mut local,
+            weights: &mut weights,
+            weight_offsets: &offsets,
+        }
+        .run();
+    }
+}
 
 fuzz_target!(|data: &[u8]| {
-    if let Ok(asset) = marionette_core::compress::CompressedAsset::from_bytes(data) {
+    let Some((&mode, rest)) = data.split_first() else {
+        return;
+    };
+    let mut bytes = rest.to_vec();
+    match mode % 3 {
+        0 => {}
+        1 => fix_header(&mut bytes),
+        _ => {
+            fix_header(&mut bytes);
+            if let Ok(clip) = CompressedClip::from_bytes(bytes) {
+                sample_everywhere(&clip);
+            }
+            return;
+        }
+    }
+    if let Ok(asset) = CompressedAsset::from_bytes(&bytes) {
+        for c in &asset.clips {
+            sample_everywhere(&c.clip);
+        }
         let _ = asset.to_model();
     }
 });
