@@ -34,12 +34,12 @@ fn sample_everywhere(clip: &CompressedClip) {
         .map(|w| w.slot as usize + 1)
         .max()
         .unwrap_or(0);
-    let widths: u64 = clip.weight_tracks().iter().map(|w| u64::from(w.width)).sum();
-    if widths > 1 << 20 {
+    // Every slot laid out one after another, wide enough for any track naming it (the
+    // caller's buffer: kept small here, a game sizes it from its model).
+    let width = clip.weight_tracks().iter().map(|w| w.width).max().unwrap_or(0);
+    if slots as u64 * u64::from(width) > 1 << 20 {
         return;
     }
-    // Every slot laid out one after another, wide enough for any track naming it.
-    let width = clip.weight_tracks().iter().map(|w| w.width).max().unwrap_or(0);
     let offsets: Vec<u32> = (0..slots as u32).map(|s| s * width).collect();
     let mut weights = vec![0.0f32; slots * width as usize];
     let d = clip.duration_secs();
