@@ -752,15 +752,17 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     );
     for r in &c.crowd {
         println!(
-            "  crowd of {:>6} on {} distinct clips ({} B compressed, {} B as SoaClips), {} thread(s): \
-             compressed {:8.3} ms/frame, uncompressed {:8.3} ms/frame (sampling only)",
+            "  crowd of {:>6} on {} distinct clips ({} B compressed, {} B as SoaClips, {} B 16-bit), \
+             {} thread(s): compressed {:8.3} ms/frame, SoaClip {:8.3}, 16-bit SoaClip {:8.3} (sampling only)",
             r.characters,
             c.distinct_clips,
             c.crowd_clip_bytes,
             c.crowd_uncompressed_clip_bytes,
+            c.crowd_quantized_clip_bytes,
             r.threads,
             r.compressed_ms_per_frame,
-            r.uncompressed_ms_per_frame
+            r.uncompressed_ms_per_frame,
+            r.quantized_ms_per_frame
         );
     }
     if let Some(ik) = &report.ik {

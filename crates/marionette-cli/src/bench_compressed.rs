@@ -8,8 +8,8 @@
 //!   the same clip in the same run, for the ratio.
 //! - `crowd`: characters each playing one of `--distinct-clips` different clips (variants of
 //!   the clip shifted in time, so no two share keys), only sampling — the stage whose memory
-//!   traffic the clip format decides — at 60 Hz, ms per frame, compressed and uncompressed
-//!   clips side by side.
+//!   traffic the clip format decides — at 60 Hz, ms per frame, compressed clips, `SoaClip`s
+//!   and 16-bit `SoaClip`s side by side.
 
 use marionette_core::compress::{compress, CompressedClip, CompressionSettings, DecompressionJob};
 use marionette_core::soa::{sample_soa, SoaClip, SoaCursor, SoaTransform};
@@ -35,9 +35,11 @@ pub struct CompressedBlock {
     pub uncompressed_forward_ns: f64,
     /// Distinct clips the crowd plays.
     pub distinct_clips: usize,
-    /// Their total bytes, compressed and as `SoaClip`s.
+    /// Their total bytes, compressed, as `SoaClip`s, and as `SoaClip`s with 16-bit keys
+    /// where the error allows (`SoaClip::quantized`, the same settings).
     pub crowd_clip_bytes: usize,
     pub crowd_uncompressed_clip_bytes: usize,
+    pub crowd_quantized_clip_bytes: usize,
     pub crowd: Vec<CompressedCrowdRow>,
 }
 
@@ -49,6 +51,8 @@ pub struct CompressedCrowdRow {
     pub compressed_ms_per_frame: f64,
     /// The same with the clips as `SoaClip`s.
     pub uncompressed_ms_per_frame: f64,
+    /// The same with the clips as 16-bit `SoaClip`s.
+    pub quantized_ms_per_frame: f64,
 }
 
 /// Variant `k` of `n` of `clip`: the clip's pose at `t + k·duration/n` (wrapping), keyed at
@@ -211,13 +215,14 @@ pub fn compressed_block(
 
     // The distinct clips, compressed and laid out (in parallel: compression is offline work).
     let n = distinct_clips.max(1);
-    let variants: Vec<(CompressedClip, SoaClip)> = (0..n)
+    let variants: Vec<(CompressedClip, SoaClip, SoaClip)> = (0..n)
         .into_par_iter()
         .map(|k| {
             let v = shifted_variant(model, a, k, n)?;
             let (c, _) = compress(&v, skeleton, settings).map_err(|e| e.to_string())?;
             let s = SoaClip::from_clip(&v, skeleton).map_err(|e| e.to_string())?;
-            Ok((c, s))
+            let (q, _) = s.quantized(skeleton, settings).map_err(|e| e.to_string())?;
+            Ok((c, s, q))
         })
         .collect::<Result<_, String>>()?;
     let mut crowd = Vec::new();
@@ -257,32 +262,39 @@ pub fn compressed_block(
             });
             drop(packed);
             let groups = soa.group_count();
-            let mut laid: Vec<(Character<SoaTransform>, SoaCursor)> = (0..count)
-                .map(|i| {
-                    (
-                        Character {
-                            clip: i % n,
-                            time: start(i),
-                            pose: vec![SoaTransform::IDENTITY; groups],
-                        },
-                        SoaCursor::default(),
-                    )
+            let soa_crowd = |clips: &[&SoaClip]| {
+                let mut laid: Vec<(Character<SoaTransform>, SoaCursor)> = (0..count)
+                    .map(|i| {
+                        (
+                            Character {
+                                clip: i % n,
+                                time: start(i),
+                                pose: vec![SoaTransform::IDENTITY; groups],
+                            },
+                            SoaCursor::default(),
+                        )
+                    })
+                    .collect();
+                pool.install(|| {
+                    median_ms(count, || {
+                        laid.par_iter_mut().for_each(|(c, cursor)| {
+                            let clip = clips[c.clip];
+                            advance(&mut c.time, clip.duration());
+                            sample_soa(clip, cursor, c.time, &mut c.pose);
+                        });
+                    })
                 })
-                .collect();
-            let uncompressed_ms = pool.install(|| {
-                median_ms(count, || {
-                    laid.par_iter_mut().for_each(|(c, cursor)| {
-                        let clip = &variants[c.clip].1;
-                        advance(&mut c.time, clip.duration());
-                        sample_soa(clip, cursor, c.time, &mut c.pose);
-                    });
-                })
-            });
+            };
+            let plain: Vec<&SoaClip> = variants.iter().map(|v| &v.1).collect();
+            let quantized: Vec<&SoaClip> = variants.iter().map(|v| &v.2).collect();
+            let uncompressed_ms = soa_crowd(&plain);
+            let quantized_ms = soa_crowd(&quantized);
             crowd.push(CompressedCrowdRow {
                 characters: count,
                 threads,
                 compressed_ms_per_frame: compressed_ms,
                 uncompressed_ms_per_frame: uncompressed_ms,
+                quantized_ms_per_frame: quantized_ms,
             });
         }
     }
@@ -296,6 +308,7 @@ pub fn compressed_block(
         distinct_clips: n,
         crowd_clip_bytes: variants.iter().map(|v| v.0.size_bytes()).sum(),
         crowd_uncompressed_clip_bytes: variants.iter().map(|v| v.1.size_bytes()).sum(),
+        crowd_quantized_clip_bytes: variants.iter().map(|v| v.2.size_bytes()).sum(),
         crowd,
     })
 }

@@ -243,6 +243,7 @@ fn bench_json_has_every_stage() {
     );
     assert!(row["compressed_ms_per_frame"].as_f64().unwrap() > 0.0);
     assert!(row["uncompressed_ms_per_frame"].as_f64().unwrap() > 0.0);
+    assert!(row["quantized_ms_per_frame"].as_f64().unwrap() > 0.0);
     assert_one_line_error(
         &["bench", &asset("MorphPrimitivesTest.glb")],
         "no animations",
