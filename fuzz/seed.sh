@@ -17,10 +17,30 @@ done
 cp assets/sprites/*.json $c/aseprite/
 head -c 4096 assets/pointcache/cloth.mdd > $c/mdd/cloth_head.mdd
 printf 'POINTCACHE2\0\1\0\0\0\2\0\0\0\0\0\0\0\0\0\200\77\1\0\0\0%024d' 0 > $c/pc2/tiny.pc2
+# .mcc seeds: small containers (a 3-frame BVH, glTF clips) and the committed fixtures of
+# every container version, each prefixed with the target's mode byte (0: as is, 1: length
+# and checksum fixed), and their bare MRNC buffers with mode byte 2.
 bin=${MARIONETTE_BIN:-target/release/marionette}
-for f in assets/bvh/131_03.bvh; do
-  "$bin" compress "$c/bvh/$(basename "$f")" --out "$c/mcc/$(basename "$f" .bvh).mcc" >/dev/null
-done
+tmp=$(mktemp -d)
+"$bin" compress "$c/bvh/131_03.bvh" --out "$tmp/131_03.mcc" >/dev/null
+"$bin" compress assets/gltf/Fox.glb --clip Walk --out "$tmp/walk.mcc" >/dev/null
+"$bin" compress assets/gltf/AnimatedMorphCube.glb --out "$tmp/cube.mcc" >/dev/null
+"$bin" compress assets/gltf/InterpolationTest.glb --out "$tmp/interp.mcc" >/dev/null
+cp crates/marionette-core/tests/fixtures/mcc/*.mcc "$tmp/"
+python3 - "$tmp" "$c/mcc" <<'PY'
+import os, struct, sys
+src, out = sys.argv[1], sys.argv[2]
+for f in os.listdir(src):
+    b = open(os.path.join(src, f), 'rb').read()
+    for mode in (0, 1):
+        open(f'{out}/{f}.{mode}', 'wb').write(bytes([mode]) + b)
+    i, k = b.find(b'MRNC'), 0
+    while i >= 0:
+        n = struct.unpack_from('<I', b, i + 8)[0]
+        open(f'{out}/{f}.buffer{k}', 'wb').write(bytes([2]) + b[i:i + n])
+        i, k = b.find(b'MRNC', i + 4), k + 1
+PY
+rm -r "$tmp"
 cp assets/timelines/*.toml $c/timeline/
 # Graph seeds: the graph file, a NUL byte, its inputs file.
 for g in assets/graphs/*.toml; do
