@@ -2,7 +2,7 @@
 //! animator (the server and the page are `marionette-view`).
 
 use clap::Args;
-use marionette_view::{EventSpec, ViewOptions};
+use marionette_view::{EventSpec, MarkerSpec, ViewOptions};
 use std::io::Write;
 use std::net::IpAddr;
 use std::path::PathBuf;
@@ -28,8 +28,20 @@ pub struct ViewArgs {
     pub events: Vec<String>,
     /// A .mcc compressed from one of FILE's clips: drawn over it, with the per-joint error
     /// (ACL's metric, cm) as colour and the error curve over the clip.
-    #[arg(long, value_name = "X.mcc")]
+    #[arg(long, value_name = "X.mcc", conflicts_with = "graph")]
     pub compare: Option<PathBuf>,
+    /// A sync marker on one clip as CLIP:NAME@SECONDS (clip name or index, clip-local
+    /// time; repeatable), drawn on the timeline.
+    #[arg(long = "marker", value_name = "CLIP:NAME@SECONDS")]
+    pub markers: Vec<String>,
+    /// A character graph (TOML, see docs/GRAPHS.md) drives the animator: its parameters
+    /// become sliders, checkboxes and buttons, and the page shows each layer's state.
+    #[arg(long, value_name = "G.toml")]
+    pub graph: Option<PathBuf>,
+    /// Timed parameter changes for --graph (TOML, see docs/GRAPHS.md), played before the
+    /// page's own.
+    #[arg(long, value_name = "I.toml", requires = "graph")]
+    pub inputs: Option<PathBuf>,
 }
 
 pub fn run(args: &ViewArgs, asset_root: Option<&std::path::Path>) -> Result<(), String> {
@@ -39,7 +51,15 @@ pub fn run(args: &ViewArgs, asset_root: Option<&std::path::Path>) -> Result<(), 
         .iter()
         .map(|s| s.parse::<EventSpec>())
         .collect::<Result<Vec<_>, _>>()?;
+    let markers = args
+        .markers
+        .iter()
+        .map(|s| s.parse::<MarkerSpec>())
+        .collect::<Result<Vec<_>, _>>()?;
     let mut options = ViewOptions::new(args.file.clone());
+    options.markers = markers;
+    options.graph.clone_from(&args.graph);
+    options.inputs.clone_from(&args.inputs);
     options.port = args.port;
     if let Some(bind) = args.bind {
         options.bind = bind;

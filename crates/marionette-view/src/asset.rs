@@ -2,8 +2,9 @@
 //! animator), a description for the page, and the geometry laid out for the vertex shader.
 
 use crate::files::FileSet;
+use crate::graph::{GraphAsset, GraphInfo};
 use marionette_core::compress::{CompressedAsset, CompressionSettings, ErrorEvaluator};
-use marionette_core::{ClipEvent, Model, NO_PARENT};
+use marionette_core::{ClipEvent, Model, SyncMarkers, NO_PARENT};
 use marionette_gltf::Materials;
 use marionette_render::geometry::{compute_normals, triangle_list};
 use serde::Serialize;
@@ -21,6 +22,12 @@ pub enum LoadError {
         /// The importer's message.
         reason: String,
     },
+    /// A `--marker` the clip's sync markers refuse.
+    #[error("--marker: {0}")]
+    Marker(String),
+    /// The graph or inputs file was refused (its parser's `FILE:LINE: …`).
+    #[error("{0}")]
+    Graph(String),
     /// The extension names no format the viewer reads.
     #[error("{0}: unsupported file type (the viewer reads .gltf, .glb, .bvh, .mcc, .json sprite sheets, .mdd, .pc2)")]
     Unsupported(String),
@@ -53,6 +60,48 @@ impl std::str::FromStr for EventSpec {
     }
 }
 
+/// A sync marker on one clip: `CLIP:NAME@SECONDS` (clip name or index, clip-local time).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MarkerSpec {
+    /// The clip's name or index.
+    pub clip: String,
+    /// Marker name.
+    pub name: String,
+    /// Clip-local time, seconds.
+    pub time_secs: f64,
+}
+
+impl std::str::FromStr for MarkerSpec {
+    type Err = String;
+    fn from_str(spec: &str) -> Result<Self, Self::Err> {
+        let bad = || format!("--marker '{spec}': expected CLIP:NAME@SECONDS");
+        let (head, t) = spec.rsplit_once('@').ok_or_else(bad)?;
+        let (clip, name) = head.rsplit_once(':').ok_or_else(bad)?;
+        if clip.is_empty() || name.is_empty() {
+            return Err(bad());
+        }
+        let time_secs: f64 = t
+            .parse()
+            .ok()
+            .filter(|t: &f64| t.is_finite())
+            .ok_or_else(|| format!("--marker '{spec}': '{t}' is not a number of seconds"))?;
+        Ok(MarkerSpec {
+            clip: clip.to_string(),
+            name: name.to_string(),
+            time_secs,
+        })
+    }
+}
+
+/// A sync marker on the timeline.
+#[derive(Serialize, Clone, Debug, PartialEq)]
+pub struct MarkerInfo {
+    /// Marker name.
+    pub name: String,
+    /// Clip-local time, seconds.
+    pub time_secs: f64,
+}
+
 /// One clip as the page lists it.
 #[derive(Serialize, Clone, Debug)]
 pub struct ClipInfo {
@@ -66,6 +115,8 @@ pub struct ClipInfo {
     pub frames: Option<u32>,
     /// Events on the clip's timeline (clip-local seconds).
     pub events: Vec<EventInfo>,
+    /// Sync markers, in time order, as the clip's [`SyncMarkers`] hold them.
+    pub markers: Vec<MarkerInfo>,
 }
 
 /// An event marker.
@@ -166,6 +217,8 @@ pub struct Description {
     pub sprite: Option<SpriteInfo>,
     /// Vertices of the point cache, if the file is one (drawn as points).
     pub point_cache_vertices: Option<u32>,
+    /// The `--graph` driving the animator, if any.
+    pub graph: Option<GraphInfo>,
 }
 
 /// An opened file.
@@ -188,6 +241,10 @@ pub struct ViewAsset {
     pub sprite: Option<SpriteAsset>,
     /// A point cache (then the model is empty and its one clip is the cache).
     pub point_cache: Option<marionette_core::vertex_cache::VertexCache>,
+    /// Sync markers given on the command line: (clip, markers).
+    pub markers: Vec<(usize, SyncMarkers)>,
+    /// A character graph driving every connection's animator (`--graph`).
+    pub graph: Option<Arc<GraphAsset>>,
 }
 
 /// Frame rate assumed for `.pc2` files, whose header's rate the reader takes from the caller
@@ -280,6 +337,7 @@ impl ViewAsset {
                 frame_rate_hz: None,
                 frames: Some(clip.sequence().len() as u32),
                 events: Vec::new(),
+                markers: Vec::new(),
             });
         }
         let mut files = FileSet::for_asset(path, asset_root);
@@ -318,6 +376,8 @@ impl ViewAsset {
             comparison: None,
             sprite: Some(SpriteAsset { sheet, tags }),
             point_cache: None,
+            markers: Vec::new(),
+            graph: None,
         })
     }
 
@@ -352,6 +412,7 @@ impl ViewAsset {
                     .map(|s| 1.0 / s),
                 frames: Some(cache.frame_count().saturating_sub(1) as u32),
                 events: Vec::new(),
+                markers: Vec::new(),
             }],
             files: files.names(),
             point_cache_vertices: Some(cache.vertex_count() as u32),
@@ -367,6 +428,8 @@ impl ViewAsset {
             comparison: None,
             sprite: None,
             point_cache: Some(cache),
+            markers: Vec::new(),
+            graph: None,
         })
     }
 
@@ -474,6 +537,8 @@ impl ViewAsset {
             comparison: None,
             sprite: None,
             point_cache: None,
+            markers: Vec::new(),
+            graph: None,
         };
         asset.describe(&model, &joint_names, &clip_names);
         asset.lay_out_geometry(&model, materials.as_ref());
@@ -501,6 +566,8 @@ impl ViewAsset {
             comparison: None,
             sprite: None,
             point_cache: None,
+            markers: Vec::new(),
+            graph: None,
         }
     }
 
@@ -583,6 +650,99 @@ impl ViewAsset {
         Ok(())
     }
 
+    /// Sets the sync markers of the clips `specs` name (a clip by name or index); each
+    /// clip's set is checked as the animator checks it (times in `[0, duration)`,
+    /// distinct) and listed on the timeline in time order.
+    pub fn set_markers(&mut self, specs: &[MarkerSpec]) -> Result<(), LoadError> {
+        if specs.is_empty() {
+            return Ok(());
+        }
+        if self.sprite.is_some() || self.point_cache.is_some() {
+            return Err(LoadError::Marker(
+                "sync markers apply to skeletal clips, not to sprite sheets or point caches".into(),
+            ));
+        }
+        let names: Vec<String> = self
+            .description
+            .clips
+            .iter()
+            .map(|c| c.name.clone())
+            .collect();
+        let mut by_clip: Vec<(usize, Vec<(&str, f64)>)> = Vec::new();
+        for m in specs {
+            let clip = names
+                .iter()
+                .position(|n| *n == m.clip)
+                .or_else(|| m.clip.parse::<usize>().ok().filter(|&i| i < names.len()))
+                .ok_or_else(|| {
+                    LoadError::Marker(format!(
+                        "no clip '{}' (clips: {})",
+                        m.clip,
+                        names.join(", ")
+                    ))
+                })?;
+            match by_clip.iter_mut().find(|c| c.0 == clip) {
+                Some(c) => c.1.push((&m.name, m.time_secs)),
+                None => by_clip.push((clip, vec![(&m.name, m.time_secs)])),
+            }
+        }
+        let mut markers = Vec::new();
+        for (clip, list) in by_clip {
+            let duration = f64::from(self.model.clips[clip].duration);
+            let set = SyncMarkers::new(duration, &list)
+                .map_err(|e| LoadError::Marker(format!("clip '{}': {e}", names[clip])))?;
+            self.description.clips[clip].markers = (0..set.len())
+                .map(|k| MarkerInfo {
+                    name: set.name(k).to_string(),
+                    time_secs: set.time_secs(k),
+                })
+                .collect();
+            markers.push((clip, set));
+        }
+        self.markers = markers;
+        Ok(())
+    }
+
+    /// The sync markers set on clips, as the animator's `Rig::set_markers` takes them.
+    #[must_use]
+    pub fn clip_markers(&self) -> Vec<(usize, Vec<(&str, f64)>)> {
+        self.markers
+            .iter()
+            .map(|(clip, set)| {
+                (
+                    *clip,
+                    (0..set.len())
+                        .map(|k| (set.name(k), set.time_secs(k)))
+                        .collect(),
+                )
+            })
+            .collect()
+    }
+
+    /// Lets `graph` (and its `inputs`) drive the animator; the clips' sync markers are
+    /// set on the graph's rig (for `sync = "markers"` transitions).
+    pub fn with_graph(&mut self, graph: &Path, inputs: Option<&Path>) -> Result<(), LoadError> {
+        if self.sprite.is_some() || self.point_cache.is_some() {
+            return Err(LoadError::Graph(format!(
+                "{}: a graph drives skeletal clips, not sprite sheets or point caches",
+                graph.display()
+            )));
+        }
+        let mut loaded =
+            GraphAsset::load(graph, inputs, self.model.clone()).map_err(LoadError::Graph)?;
+        if !self.markers.is_empty() {
+            let mut rig = (*loaded.graph.rig).clone();
+            for (clip, list) in self.clip_markers() {
+                rig.set_markers(clip, &list)
+                    .map_err(|e| LoadError::Marker(e.to_string()))?;
+            }
+            loaded.graph.rig = Arc::new(rig);
+        }
+        self.description.graph = Some(loaded.info.clone());
+        self.graph = Some(Arc::new(loaded));
+        Ok(())
+    }
+
     /// The events of every clip.
     #[must_use]
     pub fn clip_events(&self) -> Vec<ClipEvent> {
@@ -629,6 +789,7 @@ impl ViewAsset {
                             time_secs: e.time_secs,
                         })
                         .collect(),
+                    markers: Vec::new(),
                 }
             })
             .collect();

@@ -16,11 +16,12 @@
 
 pub mod asset;
 pub mod files;
+pub mod graph;
 pub mod server;
 pub mod session;
 pub mod web;
 
-pub use asset::{EventSpec, LoadError, ViewAsset};
+pub use asset::{EventSpec, LoadError, MarkerSpec, ViewAsset};
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
@@ -41,6 +42,12 @@ pub struct ViewOptions {
     pub events: Vec<EventSpec>,
     /// A `.mcc` compressed from one of the file's clips, shown beside it.
     pub compare: Option<PathBuf>,
+    /// Sync markers set on clips.
+    pub markers: Vec<MarkerSpec>,
+    /// A character graph driving the animator (its parameters become the page's controls).
+    pub graph: Option<PathBuf>,
+    /// The graph's inputs file (timed parameter changes).
+    pub inputs: Option<PathBuf>,
 }
 
 impl ViewOptions {
@@ -54,6 +61,9 @@ impl ViewOptions {
             asset_root: None,
             events: Vec::new(),
             compare: None,
+            markers: Vec::new(),
+            graph: None,
+            inputs: None,
         }
     }
 }
@@ -87,8 +97,12 @@ pub fn run(
         &options.events,
     )
     .and_then(|mut a| {
+        a.set_markers(&options.markers)?;
         if let Some(mcc) = &options.compare {
             a.compare_with(mcc)?;
+        }
+        if let Some(graph) = &options.graph {
+            a.with_graph(graph, options.inputs.as_deref())?;
         }
         Ok(a)
     });

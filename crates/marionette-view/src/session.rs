@@ -8,6 +8,7 @@
 //! an error reply and changes nothing.
 
 use crate::asset::ViewAsset;
+use crate::graph::{GraphPlay, ParamChange, StateInfo};
 use marionette_core::animator::{Cue, LayerSpec, Sequence, SequencePlayer, SyncMode, Transition};
 use marionette_core::compress::ErrorEvaluator;
 use marionette_core::{LoopMode, Play, Rig, RootMotionSettings};
@@ -90,6 +91,16 @@ pub enum Request {
         /// Global seconds.
         t: f64,
     },
+    /// With `--graph`: sets parameter `name` at global time `t` (a float's number, a
+    /// bool's `true`/`false`, `true` to fire a trigger); inputs after `t` are dropped.
+    Param {
+        /// The parameter.
+        name: String,
+        /// Its value.
+        value: serde_json::Value,
+        /// Global seconds the change is made at.
+        t: f64,
+    },
     /// A camera framing the current pose from `yaw_deg`/`pitch_deg`, as `render` frames.
     Frame {
         /// Degrees about +Y.
@@ -151,6 +162,18 @@ pub enum Reply {
         /// Largest corner of the pose's bounds.
         max: [f32; 3],
     },
+    /// With `--graph`, before each pose frame: each layer's state and the parameters.
+    Graph {
+        /// One per layer, bottom first.
+        states: Vec<StateInfo>,
+        /// Every parameter's value, in the graph's order.
+        values: Vec<f32>,
+    },
+    /// A parameter change was recorded.
+    Recorded {
+        /// The inputs played so far as an inputs file (`sample --graph … --inputs` it).
+        inputs_toml: String,
+    },
     /// The request was refused (nothing changed).
     Error {
         /// One line.
@@ -172,6 +195,8 @@ pub struct Session {
     /// The compressed clip's animator, while the compared clip plays alone.
     compare_player: Option<SequencePlayer>,
     compare_errors_cm: Vec<f32>,
+    /// The graph's run, with `--graph`.
+    graph: Option<GraphPlay>,
     clip_duration: f64,
     pose: marionette_core::PoseBuffers,
     out: Vec<u8>,
@@ -189,6 +214,7 @@ impl Session {
             point_cache: None,
             compare_player: None,
             compare_errors_cm: Vec::new(),
+            graph: None,
             clip_duration: 0.0,
             pose,
             out: Vec::new(),
@@ -252,6 +278,12 @@ impl Session {
                         Err(e) => (vec![error(e.to_string())], None),
                     };
                 }
+                if self.graph.is_some() {
+                    return match self.graph_pose_at(t) {
+                        Ok(reply) => (vec![reply], Some(&self.out)),
+                        Err(message) => (vec![Reply::Error { message }], None),
+                    };
+                }
                 match self.pose_at(t) {
                     Ok(events) => {
                         let replies = if events.is_empty() {
@@ -264,6 +296,10 @@ impl Session {
                     Err(message) => (vec![Reply::Error { message }], None),
                 }
             }
+            Request::Param { name, value, t } => match self.set_param(&name, &value, t) {
+                Ok(inputs_toml) => (vec![Reply::Recorded { inputs_toml }], None),
+                Err(message) => (vec![Reply::Error { message }], None),
+            },
             Request::Frame { yaw_deg, pitch_deg } => {
                 if !(yaw_deg.is_finite() && pitch_deg.is_finite()) {
                     return (vec![error("camera angles must be finite".into())], None);
@@ -305,6 +341,17 @@ impl Session {
             ));
         }
         let mode: LoopMode = config.loop_mode.parse().map_err(|e| format!("loop: {e}"))?;
+        if let Some(graph) = &self.asset.graph {
+            if config.blend.is_some() || config.fade.is_some() {
+                return Err(
+                    "the graph sets what plays: no blend or cross-fade with --graph".into(),
+                );
+            }
+            self.graph = Some(GraphPlay::new(graph.clone())?);
+            self.player = None;
+            self.compare_player = None;
+            return Ok(graph.info.inputs_end_secs + 1.0);
+        }
         if self.asset.sprite.is_some() {
             return self.configure_sprite(config, mode);
         }
@@ -339,6 +386,10 @@ impl Session {
                 rig.set_events(c, events.clone())
                     .map_err(|e| format!("events: {e}"))?;
             }
+        }
+        for (clip, markers) in self.asset.clip_markers() {
+            rig.set_markers(clip, &markers)
+                .map_err(|e| format!("markers: {e}"))?;
         }
         if let Some(j) = config.root_motion {
             if j as usize >= model.skeleton.joint_count() {
@@ -472,6 +523,64 @@ impl Session {
         let cycle = clip.duration_secs() / config.rate.abs() * legs;
         self.sprite = Some((clip, playback));
         Ok(cycle)
+    }
+
+    /// With `--graph`: records a parameter change at global `t`; the inputs so far.
+    fn set_param(
+        &mut self,
+        name: &str,
+        value: &serde_json::Value,
+        t: f64,
+    ) -> Result<String, String> {
+        let graph = self
+            .graph
+            .as_mut()
+            .ok_or("no graph: start the viewer with --graph G.toml to set parameters")?;
+        let change = match value {
+            serde_json::Value::Bool(true) if graph.is_trigger(name) => ParamChange::Fire,
+            serde_json::Value::Bool(b) => ParamChange::Bool(*b),
+            serde_json::Value::Number(n) => {
+                ParamChange::Float(n.as_f64().unwrap_or(f64::NAN) as f32)
+            }
+            other => {
+                return Err(format!(
+                    "parameter '{name}': value {other} is not a number or a bool"
+                ))
+            }
+        };
+        graph.set(name, change, t)?;
+        Ok(graph.inputs_toml())
+    }
+
+    /// With `--graph`: moves the graph's run to global `t` and fills the pose frame (the
+    /// local time field holds the bottom layer's normalized time, the progress field its
+    /// transition's); the states and parameter values.
+    fn graph_pose_at(&mut self, t: f64) -> Result<Reply, String> {
+        let graph = self.graph.as_mut().ok_or("no graph")?;
+        graph.seek(t)?;
+        let animator = graph.run().animator();
+        animator
+            .write_pose_buffers(&mut self.pose)
+            .map_err(|e| e.to_string())?;
+        let state = animator.layer_state(0).map_err(|e| e.to_string())?;
+        let states = graph.states();
+        let progress = states
+            .first()
+            .and_then(|s| s.progress)
+            .map_or(-1.0, f64::from);
+        encode_pose(
+            &mut self.out,
+            t,
+            state.ratio,
+            progress,
+            &animator.root_motion_total(),
+            &self.pose,
+            None,
+        );
+        Ok(Reply::Graph {
+            states,
+            values: graph.values(),
+        })
     }
 
     /// Moves to global `t`, fills the pose frame; returns the events crossed when moving

@@ -226,6 +226,12 @@ impl Rig {
         Ok(())
     }
 
+    /// The sync markers of clip `clip`, if it has any (in time order).
+    #[must_use]
+    pub fn markers(&self, clip: usize) -> Option<&SyncMarkers> {
+        self.clips.get(clip)?.markers.as_ref()
+    }
+
     /// Adds an N-way blend of clips (weights ≥ 0, not all 0; at most [`MAX_MEMBERS`]);
     /// `synced`: the clips advance as one sync group (cycle `Σ wᵢ·dᵢ / Σ wᵢ`), else each on
     /// its own clock.

@@ -265,6 +265,24 @@ impl SyncMarkers {
         k as f64 + since / self.segment_secs(k)
     }
 
+    /// Name of marker `k` (markers are in time order).
+    ///
+    /// # Panics
+    /// If `k >= len()`.
+    #[must_use]
+    pub fn name(&self, k: usize) -> &str {
+        &self.names[k]
+    }
+
+    /// Local time of marker `k`, seconds, in `[0, duration)`.
+    ///
+    /// # Panics
+    /// If `k >= len()`.
+    #[must_use]
+    pub fn time_secs(&self, k: usize) -> f64 {
+        self.times_secs[k]
+    }
+
     /// Index of the marker called `name`.
     #[must_use]
     pub fn find(&self, name: &str) -> Option<usize> {
