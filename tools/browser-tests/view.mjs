@@ -8,6 +8,10 @@
 //   sprite:   a sprite sheet's PingPong tag at four times; screenshot of the last frame.
 //   compare:  `view SOURCE --compare X.mcc`: plays, pauses, reports the error curve and
 //             the per-joint errors.
+//   graph:    `view Fox.glb --graph fox_locomotion.toml`: at 1.0 s sets speed to 2, reads
+//             the states and pose at 1.15 s and 2 s; then plays, fires `look` while
+//             playing, pauses; reports the states, the pose and the recorded inputs.
+//   markers:  `view Fox.glb --marker …`: Run's sync and event markers, forward and reversed.
 import { chromium } from 'playwright-core';
 import { mkdtempSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
@@ -55,6 +59,20 @@ try {
       progress: s.pose ? s.pose.progress : null,
       fired: s.fired,
       markers: [...document.querySelectorAll('.marker')].map((m) => ({ name: m.dataset.name, global_time: +m.dataset.globalTime })),
+      syncMarkers: [...document.querySelectorAll('.sync-marker')].map((m) => ({
+        name: m.dataset.name,
+        local_time: +m.dataset.localTime,
+        global_time: +m.dataset.globalTime,
+        left_percent: parseFloat(m.style.left),
+      })),
+      states: [...document.querySelectorAll('.graph-state')].map((r) => ({
+        layer: r.dataset.layer,
+        state: r.dataset.state,
+        to: r.dataset.to || null,
+        progress: r.dataset.progress === '' || r.dataset.progress == null ? null : +r.dataset.progress,
+        text: r.textContent,
+      })),
+      inputsToml: s.inputsToml,
       joints: s.desc && s.desc.joints ? s.desc.joints.map((j) => j.name) : [],
       model: s.pose && s.pose.model ? Array.from(s.pose.model) : [],
     };
@@ -78,6 +96,45 @@ try {
   const configured = () => page.waitForFunction(() => window.marionetteView.configured);
   if (scenario === 'error') {
     result.final = await view();
+  } else if (scenario === 'graph') {
+    await page.uncheck('#grid');
+    result.start = await view();
+    const setParam = async (name, value) => {
+      const before = await page.evaluate(() => window.marionetteView.recorded);
+      await page.evaluate(([n, v]) => {
+        const input = document.getElementById(`param-${n}`);
+        input.value = String(v);
+        input.dispatchEvent(new Event('input'));
+      }, [name, value]);
+      await page.waitForFunction((k) => window.marionetteView.recorded > k, before);
+    };
+    await setTime(1.0);
+    await setParam('speed', 2);
+    await setTime(1.15);
+    result.transition = await view();
+    await setTime(2.0);
+    result.moved = await view();
+    // Live: play on from 2 s, fire `look` while playing, pause a little later.
+    await page.click('#play');
+    await page.waitForFunction(() => window.marionetteView.t > 2.4, null, { timeout: 30000 });
+    const before = await page.evaluate(() => window.marionetteView.recorded);
+    await page.click('#param-look');
+    await page.waitForFunction((k) => window.marionetteView.recorded > k, before);
+    await page.waitForFunction(() => [...document.querySelectorAll('.graph-state')].some((r) => r.dataset.state === 'Look' || r.dataset.to === 'Look'), null, { timeout: 30000 });
+    await page.click('#play');
+    await settle();
+    result.live = await view();
+    await frame();
+    await page.screenshot({ path: join(outDir, 'view_graph.png') });
+  } else if (scenario === 'markers') {
+    await page.selectOption('#clip', { label: 'Run' });
+    await configured();
+    await settle();
+    result.forward = await view();
+    await page.click('#reverse');
+    await configured();
+    await settle();
+    result.reversed = await view();
   } else if (scenario === 'compare') {
     await page.click('#play');
     await page.waitForFunction(() => window.marionetteView.t > 0.8, null, { timeout: 30000 });

@@ -20,6 +20,15 @@
 //!   the paused pose's joint errors are within the bound, and the compressed skeleton
 //!   is `sample` of the `.mcc` at the same time.
 //!
+//! - `--graph` (Fox.glb with `assets/graphs/fox_locomotion.toml`): the speed slider moved
+//!   at 1.0 s starts Idle → Move, and at 1.15 s and 2 s the page shows the state, the
+//!   transition's progress and the joint matrices `sample --graph … --inputs` gives for
+//!   the same change (within 1e-5 of the model's size); the `look` button pressed while
+//!   playing records inputs under which `sample` gives the page's state and pose.
+//! - `--marker`: Run's sync markers sit on the timeline at the core's marker times
+//!   (`Rig::markers`), forward and reversed; a bad graph or marker is one line at start
+//!   and on the page.
+//!
 //! Without chromium, node or `npm ci` in `tools/browser-tests/` the tests print why and
 //! pass, unless `CI=true` (then they fail). The silhouette comparison also needs a GPU
 //! adapter for `render` (CI: lavapipe), as `tests/render.rs`.
@@ -702,4 +711,227 @@ fn view_refuses_what_it_cannot_open_with_one_line_and_listens_on_loopback() {
     s.read_to_string(&mut body).unwrap();
     assert!(body.starts_with("HTTP/1.1 200"), "{body}");
     assert!(body.contains("\"Fox.glb\""));
+}
+
+/// The first layer's state in a `sample --graph --json` output (state, target, progress).
+fn sample_state(sample: &Value) -> (String, Option<String>, Option<f64>) {
+    let s = &sample["samples"][0]["states"][0];
+    (
+        s["state"].as_str().unwrap().to_string(),
+        s["transition"]["to"].as_str().map(str::to_string),
+        s["transition"]["progress"].as_f64(),
+    )
+}
+
+/// The first layer's state the page shows.
+fn page_state(view: &Value) -> (String, Option<String>, Option<f64>) {
+    let s = &view["states"][0];
+    (
+        s["state"].as_str().unwrap().to_string(),
+        s["to"].as_str().map(str::to_string),
+        s["progress"].as_f64(),
+    )
+}
+
+/// The page's state and pose at its time against `sample --graph … --inputs inputs`.
+fn check_against_sample(view: &Value, inputs: &Path, what: &str) {
+    let fox = common::assets().join("gltf/Fox.glb").display().to_string();
+    let graph = common::assets()
+        .join("graphs/fox_locomotion.toml")
+        .display()
+        .to_string();
+    let t = view["t"].as_f64().unwrap();
+    let sample = cli_json(&[
+        "sample",
+        &fox,
+        "--graph",
+        &graph,
+        "--inputs",
+        &inputs.display().to_string(),
+        "--time",
+        &t.to_string(),
+        "--json",
+    ]);
+    let (page, cli) = (page_state(view), sample_state(&sample));
+    assert_eq!((&page.0, &page.1), (&cli.0, &cli.1), "{what} at {t} s");
+    if let (Some(a), Some(b)) = (page.2, cli.2) {
+        assert!(
+            (a - b).abs() < 1e-5,
+            "{what}: progress {a} on the page, {b} from sample"
+        );
+    }
+    let e = pose_error(view, &sample);
+    eprintln!("{what} at {t} s: {page:?}; page vs sample --graph, relative {e:.2e}");
+    assert!(e < POSE_TOLERANCE, "{what}: pose differs by {e}");
+}
+
+#[test]
+fn a_graph_drives_the_page_its_controls_change_the_state_as_sample_says() {
+    if !should_run("graph") {
+        return;
+    }
+    let _browser = one_browser();
+    let out = scratch("graph");
+    let server = start_view(&[
+        "assets/gltf/Fox.glb",
+        "--graph",
+        "assets/graphs/fox_locomotion.toml",
+    ]);
+    let page = drive(&server.url, &out, "graph");
+    let start = &page["start"];
+    assert!(start["error"].is_null(), "{}", start["error"]);
+    assert_eq!(page_state(start), ("Idle".into(), None, None));
+
+    // speed 2 at 1.0 s, the page paused: Idle → Move over 0.3 s, then Move; the states and
+    // poses of `sample` under the same change written as an inputs file by hand.
+    let inputs = out.join("speed.inputs.toml");
+    std::fs::write(&inputs, "[[input]]\ntime = 1.0\nspeed = 2.0\n").unwrap();
+    let transition = &page["transition"];
+    assert_eq!(transition["t"].as_f64(), Some(1.15));
+    let (_, to, progress) = page_state(transition);
+    assert_eq!(to.as_deref(), Some("Move"));
+    assert!((progress.unwrap() - 0.5).abs() < 1e-5, "{progress:?}");
+    let text = transition["states"][0]["text"].as_str().unwrap();
+    assert_eq!(text, "base: Idle → Move 50 %");
+    check_against_sample(transition, &inputs, "transition");
+    let moved = &page["moved"];
+    assert_eq!(page_state(moved), ("Move".into(), None, None));
+    check_against_sample(moved, &inputs, "moved");
+    assert!(
+        pose_error(
+            moved,
+            &cli_json(&[
+                "sample",
+                &common::assets().join("gltf/Fox.glb").display().to_string(),
+                "--graph",
+                &common::assets()
+                    .join("graphs/fox_locomotion.toml")
+                    .display()
+                    .to_string(),
+                "--time",
+                "2",
+                "--json",
+            ])
+        ) > 1e-3,
+        "speed did not change the pose"
+    );
+
+    // Fired while playing: the page's recorded inputs reproduce it under `sample`.
+    let live = &page["live"];
+    let recorded = live["inputsToml"].as_str().unwrap();
+    assert!(
+        recorded.starts_with("[[input]]\ntime = 1.0\nspeed = 2.0\n\n[[input]]\ntime = "),
+        "{recorded}"
+    );
+    assert!(recorded.ends_with("look = true\n\n"), "{recorded}");
+    let (state, to, _) = page_state(live);
+    assert!(
+        state == "Look" || to.as_deref() == Some("Look"),
+        "{state} → {to:?}"
+    );
+    let replay = out.join("recorded.inputs.toml");
+    std::fs::write(&replay, recorded).unwrap();
+    check_against_sample(live, &replay, "live");
+}
+
+#[test]
+fn sync_markers_on_the_timeline_are_where_the_core_keeps_them() {
+    if !should_run("sync_markers") {
+        return;
+    }
+    let _browser = one_browser();
+    let out = scratch("markers");
+    let server = start_view(&[
+        "assets/gltf/Fox.glb",
+        "--marker",
+        "Run:right@0.6",
+        "--marker",
+        "Run:left@0.05",
+        "--event",
+        "step@0.2",
+    ]);
+    let page = drive(&server.url, &out, "markers");
+    // The core's markers of Run, as the animator holds them.
+    let fox = marionette_gltf::load(common::assets().join("gltf/Fox.glb")).unwrap();
+    let mut rig = marionette_core::Rig::new(std::sync::Arc::new(fox.model)).unwrap();
+    rig.set_markers(2, &[("right", 0.6), ("left", 0.05)])
+        .unwrap();
+    let duration = f64::from(rig.clip_duration(2));
+    let set = rig.markers(2).unwrap();
+    let core: Vec<(String, f64)> = (0..set.len())
+        .map(|k| (set.name(k).to_string(), set.time_secs(k)))
+        .collect();
+    assert_eq!(core.len(), 2);
+    for (view, reversed) in [(&page["forward"], false), (&page["reversed"], true)] {
+        assert!(view["error"].is_null(), "{}", view["error"]);
+        let cycle = view["cycle"].as_f64().unwrap();
+        assert!((cycle - duration).abs() < 1e-9);
+        let shown = view["syncMarkers"].as_array().unwrap();
+        assert_eq!(shown.len(), core.len(), "{shown:?}");
+        for (m, (name, local)) in shown.iter().zip(&core) {
+            // Rate 1 from 0: a marker at local time l sits at l, reversed at d − l.
+            let global = if reversed { duration - local } else { *local };
+            assert_eq!(m["name"].as_str(), Some(name.as_str()));
+            assert!((m["local_time"].as_f64().unwrap() - local).abs() < 1e-12);
+            let at = m["global_time"].as_f64().unwrap();
+            // Reversed, the page subtracts from the clip's duration as the description
+            // prints it (an f32's shortest digits, within 1e-7 s of the core's).
+            assert!(
+                (at - global).abs() < 1e-6,
+                "{name}: {at} s, core {global} s"
+            );
+            // Where it is drawn: the style's left, as the browser keeps it (6 digits).
+            let left = m["left_percent"].as_f64().unwrap();
+            assert!(
+                (left - 100.0 * global / cycle).abs() < 1e-3,
+                "{name}: {left} %"
+            );
+        }
+        assert_eq!(view["markers"].as_array().unwrap().len(), 1, "the event");
+    }
+}
+
+#[test]
+fn a_bad_graph_or_marker_is_one_line_at_start_and_on_the_page() {
+    let out = scratch("bad-graph");
+    let graph = out.join("bad.toml");
+    std::fs::write(
+        &graph,
+        "[[layer]]\nname = \"base\"\nentry = \"Idle\"\n\n[[layer.state]]\nname = \"Idle\"\nmotion = \"Sit\"\n",
+    )
+    .unwrap();
+    let server = start_view(&[
+        "assets/gltf/Fox.glb",
+        "--graph",
+        &graph.display().to_string(),
+    ]);
+    let line = server.stderr.trim().to_string();
+    assert!(
+        line.starts_with("error: ") && line.ends_with(" (the page shows it)"),
+        "{line}"
+    );
+    assert!(line.contains("bad.toml:7"), "{line}");
+    let marker = start_view(&["assets/gltf/Fox.glb", "--marker", "Walk:left@0.9"]);
+    let m = marker.stderr.trim();
+    assert!(m.contains("--marker: clip 'Walk': "), "{m}");
+    assert!(
+        m.contains("marker 'left' at 0.9 s is outside [0, 0.708"),
+        "{m}"
+    );
+    drop(marker);
+    let fox = common::assets().join("gltf/Fox.glb").display().to_string();
+    let (code, _, err) = common::run(&["view", &fox, "--marker", "Walk@0.1"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("expected CLIP:NAME@SECONDS"), "{err}");
+    if !should_run("bad_graph") {
+        return;
+    }
+    let _browser = one_browser();
+    let page = drive(&server.url, &out, "error");
+    let banner = page["final"]["errorBanner"].as_str().unwrap_or_default();
+    let expected = line
+        .strip_prefix("error: ")
+        .and_then(|l| l.strip_suffix(" (the page shows it)"))
+        .unwrap();
+    assert_eq!(banner, expected);
 }

@@ -323,7 +323,9 @@ impl Session {
         }
     }
 
-    /// Rebuilds the animator for `config`; returns the cycle length.
+    /// Rebuilds the animator for `config`; returns the cycle length. With `--graph` the
+    /// graph sets what plays (clip, rate and loop mode are ignored, blends and fades
+    /// refused) and the length is one second past the last input.
     pub fn configure(&mut self, config: &Config) -> Result<f64, String> {
         let model = &self.asset.model;
         let clips = &model.clips;
@@ -347,10 +349,13 @@ impl Session {
                     "the graph sets what plays: no blend or cross-fade with --graph".into(),
                 );
             }
-            self.graph = Some(GraphPlay::new(graph.clone())?);
+            // A page reconfiguring (e.g. to show root motion) keeps the inputs it made.
+            if self.graph.is_none() {
+                self.graph = Some(GraphPlay::new(graph.clone())?);
+            }
             self.player = None;
             self.compare_player = None;
-            return Ok(graph.info.inputs_end_secs + 1.0);
+            return Ok(self.graph.as_ref().map_or(0.0, |g| g.inputs().end_secs()) + 1.0);
         }
         if self.asset.sprite.is_some() {
             return self.configure_sprite(config, mode);

@@ -1,8 +1,9 @@
 // The page: loads the asset's description and geometry, keeps the global clock, asks the
 // server's animator for the pose at each displayed frame (one request in flight), and
-// draws it. Protocol: JSON text requests {op: configure | pose | frame}; replies are JSON
-// text ({type: configured | events | framing | error}) or a binary pose frame
-// (session.rs, `encode_pose`).
+// draws it. Protocol: JSON text requests {op: configure | pose | param | frame}; replies
+// are JSON text ({type: configured | events | graph | recorded | framing | error}) or a
+// binary pose frame (session.rs, `encode_pose`). With `--graph` the server's graph drives
+// the animator: the page sends parameter changes at its current time and shows the states.
 
 import { Renderer, project } from './gl.js';
 
@@ -31,6 +32,10 @@ const state = {
   framed: 0,
   generation: 0,
   sentGeneration: 0,
+  graphStates: null,
+  graphValues: null,
+  inputsToml: '',
+  recorded: 0,
 };
 window.marionetteView = state;
 
@@ -83,6 +88,16 @@ function onText(reply) {
         li.textContent = `${e.global_time.toFixed(5)} s  ${e.name} (local ${e.local_time.toFixed(5)} s, pass ${e.pass})`;
         $('events-log').prepend(li);
       }
+      break;
+    case 'graph':
+      state.graphStates = reply.states;
+      state.graphValues = reply.values;
+      showGraphState();
+      break;
+    case 'recorded':
+      state.inputsToml = reply.inputs_toml;
+      state.recorded++;
+      $('graph-inputs').textContent = reply.inputs_toml;
       break;
     case 'sprite':
       state.inFlight = false;
@@ -221,6 +236,12 @@ function frameModel() {
 function setTime(t) {
   state.t = Math.max(0, t);
   $('time').value = state.t.toFixed(3);
+  if (state.desc.graph) {
+    // A graph runs on one clock from spawn: the scrubber spans what has been shown.
+    if (state.t > +$('scrub').max) $('scrub').max = String(state.t);
+    $('scrub').value = String(state.t);
+    return;
+  }
   $('scrub').value = String(state.cycle > 0 ? state.t % Math.max(state.cycle, 1e-9) : 0);
 }
 
@@ -233,6 +254,11 @@ function updateReadout() {
   const pose = state.pose;
   const clip = state.desc.clips[+$('clip').value];
   if (!pose || !clip) return;
+  if (state.desc.graph) {
+    // The bottom layer's normalized time; its transition is shown with the states.
+    $('readout').textContent = `t ${pose.t.toFixed(3)} s · ${state.desc.graph.machines[0].layer} normalized time ${pose.local.toFixed(3)}`;
+    return;
+  }
   if (pose.sprite) {
     const name = state.desc.sprite.frame_names[pose.sprite.frame];
     $('readout').textContent = `t ${pose.t.toFixed(3)} s · tag ${pose.local.toFixed(3)} s · step ${pose.sprite.step + 1} / ${clip.frames} · frame ${pose.sprite.frame} '${name}'`;
@@ -248,32 +274,120 @@ function updateReadout() {
   $('fade-readout').textContent = pose.progress >= 0 ? `cross-fade ${(pose.progress * 100).toFixed(0)} %` : '';
 }
 
+// Events (row `markers`) and sync markers (row `sync-markers`) at their global times in one
+// cycle of the base clip: rate, reverse and ping-pong's two legs.
 function drawMarkers() {
-  const box = $('markers');
-  box.textContent = '';
+  $('markers').textContent = '';
+  $('sync-markers').textContent = '';
   const clip = state.desc.clips[+$('clip').value];
-  if (!clip || !state.cycle) return;
+  if (!clip || !state.cycle || state.desc.graph) return;
   const rate = Math.abs(+$('rate').value) || 1;
   const reverse = +$('rate').value < 0;
   const legs = $('loop').value === 'pingpong' ? 2 : 1;
-  for (const e of clip.events) {
-    for (let leg = 0; leg < legs; leg++) {
-      const backwards = reverse !== (leg === 1);
-      const local = backwards ? clip.duration_secs - e.time_secs : e.time_secs;
-      const t = (leg * clip.duration_secs + local) / rate;
-      if (t < 0 || t > state.cycle + 1e-9) continue;
-      const m = document.createElement('div');
-      m.className = 'marker';
-      m.dataset.name = e.name;
-      m.dataset.globalTime = String(t);
-      m.style.left = `${(100 * t) / state.cycle}%`;
-      m.title = `${e.name} at ${t.toFixed(3)} s (clip ${e.time_secs} s)`;
-      const label = document.createElement('span');
-      label.textContent = e.name;
-      m.append(label);
-      box.append(m);
+  const place = (items, box, className, what) => {
+    for (const e of items) {
+      for (let leg = 0; leg < legs; leg++) {
+        const backwards = reverse !== (leg === 1);
+        const local = backwards ? clip.duration_secs - e.time_secs : e.time_secs;
+        const t = (leg * clip.duration_secs + local) / rate;
+        if (t < 0 || t > state.cycle + 1e-9) continue;
+        const m = document.createElement('div');
+        m.className = className;
+        m.dataset.name = e.name;
+        m.dataset.localTime = String(e.time_secs);
+        m.dataset.globalTime = String(t);
+        m.style.left = `${(100 * t) / state.cycle}%`;
+        m.title = `${what} ${e.name} at ${t.toFixed(3)} s (clip ${e.time_secs} s)`;
+        const label = document.createElement('span');
+        label.textContent = e.name;
+        m.append(label);
+        box.append(m);
+      }
     }
+  };
+  place(clip.events, $('markers'), 'marker', 'event');
+  place(clip.markers || [], $('sync-markers'), 'sync-marker', 'sync marker');
+}
+
+// ---- the graph's parameters and states ----
+
+function sendParam(name, value) {
+  send({ op: 'param', name, value, t: state.t });
+  state.generation++; // the pose at this time changes
+}
+
+function buildGraphControls() {
+  const g = state.desc.graph;
+  $('graph-section').hidden = false;
+  for (const id of ['clip-pick', 'clip-playback', 'second-section']) $(id).hidden = true;
+  $('graph-info').textContent = `${g.file}${g.inputs_file ? ` with ${g.inputs_file}` : ''}: parameters change at the time shown; later inputs are dropped`;
+  const box = $('graph-params');
+  for (const p of g.params) {
+    const label = document.createElement('label');
+    label.dataset.param = p.name;
+    if (p.kind === 'float') {
+      const input = document.createElement('input');
+      Object.assign(input, { type: 'range', min: p.min, max: p.max, step: (p.max - p.min) / 300, value: p.default });
+      input.id = `param-${p.name}`;
+      const out = document.createElement('output');
+      out.textContent = p.default.toFixed(2);
+      input.addEventListener('input', () => {
+        out.textContent = (+input.value).toFixed(2);
+        sendParam(p.name, +input.value);
+      });
+      label.append(`${p.name} `, input, ' ', out);
+    } else if (p.kind === 'bool') {
+      const input = document.createElement('input');
+      Object.assign(input, { type: 'checkbox', checked: p.default !== 0 });
+      input.id = `param-${p.name}`;
+      input.addEventListener('change', () => sendParam(p.name, input.checked));
+      label.append(input, ` ${p.name}`);
+    } else {
+      const button = document.createElement('button');
+      button.id = `param-${p.name}`;
+      button.textContent = p.name;
+      button.title = `fire the trigger '${p.name}'`;
+      button.addEventListener('click', () => sendParam(p.name, true));
+      label.append(button);
+    }
+    box.append(label);
   }
+  g.machines.forEach((m, i) => {
+    const row = document.createElement('div');
+    row.className = 'graph-state';
+    row.id = `graph-state-${i}`;
+    $('graph-states').append(row);
+  });
+}
+
+// Each layer's state (and the transition in flight with its progress); the parameters'
+// current values (the inputs file may move them) unless the user holds the control.
+function showGraphState() {
+  state.graphStates.forEach((s, i) => {
+    const row = $(`graph-state-${i}`);
+    if (!row) return;
+    row.dataset.layer = s.layer;
+    row.dataset.state = s.state;
+    row.dataset.to = s.to == null ? '' : s.to;
+    row.dataset.progress = s.progress == null ? '' : String(s.progress);
+    row.textContent = s.to == null ? `${s.layer}: ${s.state}` : `${s.layer}: ${s.state} → ${s.to} ${(s.progress * 100).toFixed(0)} %`;
+    if (s.to != null) {
+      const bar = document.createElement('span');
+      bar.className = 'bar';
+      bar.style.width = `${Math.round(60 * s.progress)}px`;
+      row.append(bar);
+    }
+  });
+  state.desc.graph.params.forEach((p, i) => {
+    const input = $(`param-${p.name}`);
+    if (!input || document.activeElement === input || p.kind === 'trigger') return;
+    const v = state.graphValues[i];
+    if (p.kind === 'bool') input.checked = v !== 0;
+    else if (+input.value !== v) {
+      input.value = String(v);
+      input.nextElementSibling.textContent = v.toFixed(2);
+    }
+  });
 }
 
 // ---- morph sliders ----
@@ -618,6 +732,7 @@ async function main() {
     $('root-joint').append(o);
   });
   buildMorphSliders();
+  if (desc.graph) buildGraphControls();
   if (desc.compare) {
     const cmp = desc.compare;
     $('compare-section').hidden = false;
