@@ -276,7 +276,16 @@ fn fox_in_chromium_plays_scrubs_and_matches_render_sample_and_events() {
     }
     let _browser = one_browser();
     let out = scratch("fox");
-    let server = start_view(&["assets/gltf/Fox.glb", "--event", "step@0.2"]);
+    // Walk's sync markers show in the page's screenshot (docs/images/view_fox.png).
+    let server = start_view(&[
+        "assets/gltf/Fox.glb",
+        "--event",
+        "step@0.2",
+        "--marker",
+        "Walk:left@0.1",
+        "--marker",
+        "Walk:right@0.45",
+    ]);
     let page = drive(&server.url, &out, "fox");
 
     // Played (Run, repeat, rate 1) then paused: the events fired are `events` over the span.

@@ -77,7 +77,7 @@ function onText(reply) {
       state.cycle = reply.cycle_secs;
       state.configured = true;
       state.lastError = null;
-      $('scrub').max = String(Math.max(state.cycle, 1e-3));
+      $('scrub').max = String(Math.max(state.cycle, state.desc.graph ? state.t : 0, 1e-3));
       $('error').hidden = true;
       drawMarkers();
       break;
