@@ -320,6 +320,7 @@ function buildGraphControls() {
   const g = state.desc.graph;
   $('graph-section').hidden = false;
   for (const id of ['clip-pick', 'clip-playback', 'second-section']) $(id).hidden = true;
+  $('frame-number').parentElement.hidden = true; // frames are a clip's; the graph has none
   $('graph-info').textContent = `${g.file}${g.inputs_file ? ` with ${g.inputs_file}` : ''}: parameters change at the time shown; later inputs are dropped`;
   const box = $('graph-params');
   for (const p of g.params) {
