@@ -932,6 +932,17 @@ fn a_bad_graph_or_marker_is_one_line_at_start_and_on_the_page() {
     let (code, _, err) = common::run(&["view", &fox, "--marker", "Walk@0.1"]);
     assert_eq!(code, 1);
     assert!(err.contains("expected CLIP:NAME@SECONDS"), "{err}");
+    let graph_file = common::assets().join("graphs/fox_locomotion.toml");
+    let (code, _, err) = common::run(&[
+        "view",
+        &fox,
+        "--graph",
+        &graph_file.display().to_string(),
+        "--compare",
+        "walk.mcc",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("cannot be used with"), "{err}");
     if !should_run("bad_graph") {
         return;
     }

@@ -16,6 +16,10 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::sync::Arc;
 
+/// Most input entries a page may hold (the file's and its own), so a run's replay and the
+/// recorded inputs stay small.
+pub const MAX_PAGE_INPUTS: usize = 4096;
+
 /// A parameter as the page shows it.
 #[derive(Serialize, Clone, Debug, PartialEq)]
 pub struct ParamInfo {
@@ -307,7 +311,21 @@ impl GraphPlay {
                 ))
             }
         };
-        self.inputs.entries.retain(|e| e.time_secs <= t_secs);
+        // Entries are in time order: those kept are a prefix.
+        let kept = self
+            .inputs
+            .entries
+            .partition_point(|e| e.time_secs <= t_secs);
+        let merges = kept > 0 && {
+            let last = &self.inputs.entries[kept - 1];
+            last.time_secs == t_secs && last.over_secs == 0.0
+        };
+        if !merges && kept >= MAX_PAGE_INPUTS {
+            return Err(format!(
+                "at most {MAX_PAGE_INPUTS} input entries: scrub back to replace some"
+            ));
+        }
+        self.inputs.entries.truncate(kept);
         match self.inputs.entries.last_mut() {
             Some(last) if last.time_secs == t_secs && last.over_secs == 0.0 => {
                 match last

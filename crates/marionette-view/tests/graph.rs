@@ -2,7 +2,9 @@
 //! graph's run exactly as an inputs file does under `marionette-script` (the same joint
 //! matrices, bit for bit), the recorded inputs read back as that file, the states and
 //! transition progress are the graph's, bad changes and bad files are one-line errors,
-//! and sync markers are listed as the core's `SyncMarkers` order and check them.
+//! sync markers are listed as the core's `SyncMarkers` order and check them, and a graph's
+//! marker-synced transition enters its target at the marker phase they give (without
+//! them, the animator falls back to the plain phase).
 
 use marionette_script::{CharacterGraph, GraphRun, Inputs};
 use marionette_view::session::{Session, POSE_HEADER_BYTES};
@@ -291,4 +293,100 @@ fn sync_markers_are_listed_in_the_order_the_core_keeps() {
     for bad in ["Walk@0.1", "Walk:l@x", ":l@0.1"] {
         assert!(bad.parse::<MarkerSpec>().is_err(), "{bad}");
     }
+}
+
+#[test]
+fn a_page_holds_a_bounded_number_of_inputs() {
+    use marionette_view::graph::MAX_PAGE_INPUTS;
+    let mut s = Session::new(fox_with_graph(None));
+    ok(&mut s, r#"{"op":"configure","clip":0}"#);
+    for i in 0..MAX_PAGE_INPUTS {
+        let (r, _) = replies(
+            &mut s,
+            &format!(
+                r#"{{"op":"param","name":"speed","value":1,"t":{}}}"#,
+                i as f64 * 0.01
+            ),
+        );
+        assert_eq!(r[0]["type"], "recorded");
+    }
+    let late = format!(
+        r#"{{"op":"param","name":"speed","value":2,"t":{}}}"#,
+        MAX_PAGE_INPUTS as f64
+    );
+    let e = error(&mut s, &late);
+    assert!(e.contains("at most 4096 input entries"), "{e}");
+    // The same time as the last entry merges into it; scrubbing back makes room.
+    let last = (MAX_PAGE_INPUTS - 1) as f64 * 0.01;
+    ok(
+        &mut s,
+        &format!(r#"{{"op":"param","name":"speed","value":2,"t":{last}}}"#),
+    );
+    let r = ok(
+        &mut s,
+        r#"{"op":"param","name":"speed","value":0,"t":0.005}"#,
+    );
+    let toml = r["inputs_toml"].as_str().unwrap();
+    assert_eq!(toml.matches("[[input]]").count(), 2, "{toml}");
+}
+
+#[test]
+fn marker_synced_transitions_of_a_graph_use_the_command_line_markers() {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("view-graph-markers");
+    std::fs::create_dir_all(&dir).unwrap();
+    let graph = dir.join("gait.toml");
+    std::fs::write(
+        &graph,
+        "parameters = [{ name = \"run\", type = \"bool\" }]\n\n\
+         [[layer]]\nname = \"base\"\nentry = \"Walk\"\n\n\
+         [[layer.state]]\nname = \"Walk\"\nmotion = \"Walk\"\n\n\
+         [[layer.state]]\nname = \"Run\"\nmotion = \"Run\"\n\n\
+         [[layer.transition]]\nfrom = \"Walk\"\nto = \"Run\"\nwhen = [\"run\"]\nduration = 0.2\nsync = \"markers\"\n",
+    )
+    .unwrap();
+    let open = |markers: &[&str]| {
+        let mut a = ViewAsset::open(&assets().join("gltf/Fox.glb"), None, &[]).unwrap();
+        let specs: Vec<MarkerSpec> = markers.iter().map(|m| m.parse().unwrap()).collect();
+        a.set_markers(&specs).unwrap();
+        a.with_graph(&graph, None).unwrap();
+        Arc::new(a)
+    };
+    // The bottom layer's normalized time (the pose frame's local field) once Run starts
+    // at 0.3 s, with and without markers.
+    let ratio_at = |asset: Arc<ViewAsset>, t: f64| {
+        let mut s = Session::new(asset);
+        ok(&mut s, r#"{"op":"configure","clip":0}"#);
+        ok(
+            &mut s,
+            r#"{"op":"param","name":"run","value":true,"t":0.3}"#,
+        );
+        let (r, frame) = replies(&mut s, &format!(r#"{{"op":"pose","t":{t}}}"#));
+        assert_eq!(r[0]["states"][0]["to"], "Run", "{r:?}");
+        let b = frame.unwrap();
+        f64::from_le_bytes(b[24..32].try_into().unwrap())
+    };
+    let with = ratio_at(
+        open(&[
+            "Walk:left@0.1",
+            "Walk:right@0.45",
+            "Run:left@0.05",
+            "Run:right@0.6",
+        ]),
+        0.3,
+    );
+    // Run enters at Walk's marker phase: the core's SyncMarkers map 0.3 s of Walk there.
+    let clips = &open(&[]).model.clips;
+    let (walk_d, run_d) = (f64::from(clips[1].duration), f64::from(clips[2].duration));
+    let walk =
+        marionette_core::SyncMarkers::new(walk_d, &[("left", 0.1), ("right", 0.45)]).unwrap();
+    let run = marionette_core::SyncMarkers::new(run_d, &[("left", 0.05), ("right", 0.6)]).unwrap();
+    let expected = run.local_secs(walk.marker_phase(0.3)) / run_d;
+    eprintln!("Run enters at ratio {with:.6} with markers, {expected:.6} expected");
+    assert!((with - expected).abs() < 1e-4, "{with} vs {expected}");
+    let without = ratio_at(open(&[]), 0.3);
+    eprintln!("without markers: {without:.6}");
+    assert!(
+        (without - expected).abs() > 0.05,
+        "markers made no difference"
+    );
 }
