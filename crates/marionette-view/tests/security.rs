@@ -212,6 +212,8 @@ fn malformed_websocket_messages_get_an_error_reply_and_change_nothing() {
         r#"{"op":"configure","clip":2,"fade":{"clip":1,"at_secs":1,"secs":-0.3}}"#,
         r#"{"op":"configure","clip":2,"root_motion":4000000000}"#,
         r#"{"op":"frame","yaw_deg":1e40,"pitch_deg":0}"#,
+        r#"{"op":"param","name":"speed","value":1,"t":0}"#,
+        r#"{"op":"param","name":"speed","value":[1],"t":"now"}"#,
     ];
     for message in bad {
         ws.send(Message::text(message)).unwrap();
