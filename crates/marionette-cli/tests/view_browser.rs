@@ -164,14 +164,15 @@ fn drive(url: &str, out: &Path, scenario: &str) -> Value {
         return first;
     }
     eprintln!(
-        "{scenario}: page script failed once ({}); running it again",
-        first["failure"]
+        "{scenario}: page script failed once ({}; console: {}); running it again",
+        first["failure"], first["console"]
     );
     let v = drive_once(url, out, scenario);
     assert!(
         v["failure"].is_null(),
-        "page script failed: {}",
-        v["failure"]
+        "page script failed: {} (console: {})",
+        v["failure"],
+        v["console"]
     );
     v
 }

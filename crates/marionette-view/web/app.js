@@ -66,7 +66,10 @@ function connect() {
     socket.binaryType = 'arraybuffer';
     socket.onopen = () => resolve();
     socket.onerror = () => reject(new Error('the viewer server is not reachable'));
-    socket.onclose = () => showError('connection to the viewer server closed');
+    socket.onclose = () => {
+      showError('connection to the viewer server closed');
+      for (const f of waiting.splice(0)) f(); // no pose will come: those waiting see the error
+    };
     socket.onmessage = (m) => (typeof m.data === 'string' ? onText(JSON.parse(m.data)) : onPose(m.data));
   });
 }
