@@ -1,6 +1,7 @@
 //! The per-page animator session without a browser: pose frames' layout, that the frames
 //! are the animator's (a blend of weight 0 is the plain clip, weight 1 the other clip,
-//! exactly), a cross-fade's progress, sprite sheets and point caches.
+//! exactly), a cross-fade's progress, sprite sheets and point caches, and that a frame
+//! echoes the time asked for bit for bit (the page waits for that time).
 
 use marionette_view::session::{Session, POINTS_MAGIC, POSE_HEADER_BYTES, POSE_MAGIC};
 use marionette_view::ViewAsset;
@@ -135,4 +136,29 @@ fn point_caches_reply_with_positions() {
     assert_eq!(b.len(), 24 + 12 * n);
     let framing = ok(&mut s, r#"{"op":"frame","yaw_deg":30,"pitch_deg":15}"#);
     assert!(framing["distance"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn a_pose_frame_echoes_the_time_asked_for_exactly() {
+    // The page waits for the frame whose time equals its clock (`===`), so the time must
+    // survive JSON text (the shortest round-trip digits, as JavaScript writes them).
+    let fox = asset("gltf/Fox.glb");
+    let mut s = Session::new(fox);
+    ok(&mut s, r#"{"op":"configure","clip":2}"#);
+    let mut t = 0.0f64;
+    let mut differ = Vec::new();
+    for i in 0..20_000u32 {
+        // Frame times as a browser accumulates them (uneven steps).
+        t += 1.0 / 60.0 + f64::from(i % 7) * 1e-4;
+        let b = pose(&mut s, t);
+        if f64_at(&b, 16) != t {
+            differ.push(t);
+        }
+    }
+    assert!(
+        differ.is_empty(),
+        "{} times changed, e.g. {:?}",
+        differ.len(),
+        &differ[..differ.len().min(3)]
+    );
 }
