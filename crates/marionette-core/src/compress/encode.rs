@@ -1,9 +1,10 @@
 //! The compressor and ACL's error metric.
 
-use super::buffer::{self, keys_for_stride, Parts, DATA_PADDING};
+use super::buffer::{self, BitWriter, Parts, DATA_PADDING};
 use super::{
-    sample_rotation, sample_vec3, CompressError, CompressedClip, CompressionSettings,
-    DecompressionJob, TrackDesc, TrackFormat, TrackKind, WeightTrackDesc,
+    components, sample_segment, CompressError, CompressedClip, CompressionSettings,
+    DecompressionJob, SegKeys, Segment, TrackDesc, TrackFormat, TrackKind, WeightTrackDesc,
+    RANGE_FLAG, RAW_BITS,
 };
 use crate::clip::{Clip, Interpolation};
 use crate::local_to_model::local_to_model;
@@ -43,12 +44,18 @@ pub struct CompressionReport {
     /// Uncompressed size as ACL counts it: every joint's full transform (rotation 4, translation
     /// 3, scale 3 `f32`) at every grid sample, bytes.
     pub raw_bytes: usize,
-    /// The source clip's own key data (times and values of every track), bytes.
+    /// The source clip's own key data (times and values of every track), bytes: the same as
+    /// [`CompressionReport::source_key_bytes`].
     pub clip_key_bytes: usize,
+    /// The source clip's own key data, bytes: 4 per key time and 4 per stored component
+    /// (CUBICSPLINE tangents included), summed over its tracks.
+    pub source_key_bytes: usize,
     /// Size of the compressed buffer, bytes.
     pub compressed_bytes: usize,
-    /// `raw_bytes / compressed_bytes`.
+    /// `raw_bytes / compressed_bytes` (ACL's ratio).
     pub ratio: f64,
+    /// `source_key_bytes / compressed_bytes`.
+    pub ratio_vs_source: f64,
     /// Error measured through the decoder at the raw clip's key times, at every grid sample,
     /// and at a quarter, half and three quarters of the way between consecutive ones of each (see [`measure_error`]).
     pub error: ErrorStats,
@@ -56,6 +63,8 @@ pub struct CompressionReport {
     pub sample_count: u32,
     /// Grid sample rate, Hz.
     pub sample_rate_hz: f32,
+    /// Grid samples per segment.
+    pub segment_samples: u32,
     /// Joint tracks equal to the rest pose (not stored).
     pub default_tracks: usize,
     /// Joint tracks stored as one constant value.
@@ -64,9 +73,9 @@ pub struct CompressionReport {
     pub quantized_tracks: usize,
     /// Joint tracks stored as raw `f32` keys.
     pub raw_tracks: usize,
-    /// Mean bits per component over quantized tracks.
+    /// Mean bits per component over the quantized segments of quantized tracks.
     pub mean_bits: f32,
-    /// Mean key stride over quantized tracks (key reduction: 1 = every sample kept).
+    /// Mean key stride over the same segments (key reduction: 1 = every sample kept).
     pub mean_stride: f32,
     /// Refinement steps the verification pass needed.
     pub repair_steps: usize,
@@ -521,6 +530,9 @@ impl<'a> ErrorEvaluator<'a> {
 // ---------------------------------------------------------------------------------------
 // Per-track encoding.
 
+/// Grid samples per segment the encoder writes.
+pub const SEGMENT_SAMPLES: u32 = 16;
+
 /// One joint property's samples on the grid, as 4-vectors (rotations x, y, z, w).
 struct TrackInput {
     kind: TrackKind,
@@ -529,10 +541,24 @@ struct TrackInput {
     rest: Vec4,
     /// Farthest shell vertex below the joint (asset units), for rotation/scale errors.
     reach: f32,
-    /// Rotation: the component to drop, with values flipped so that it is ≥ 0.
-    dropped: u8,
-    /// Every source track of this property is STEP: keys hold, not interpolated.
-    step: bool,
+    /// The track's table row when stored in segments (its range over every sample).
+    desc: TrackDesc,
+}
+
+/// One track's keys in one segment, as the encoder holds them.
+#[derive(Clone)]
+struct SegChoice {
+    keys: SegKeys,
+    /// Key bytes followed by [`DATA_PADDING`] zero bytes.
+    bytes: Vec<u8>,
+}
+
+impl SegChoice {
+    /// Stored size, bits (header, sub-range, keys).
+    fn bits(&self) -> usize {
+        let header = if self.keys.range.is_some() { 8 } else { 2 };
+        (header + self.bytes.len() - DATA_PADDING) * 8
+    }
 }
 
 /// A chosen encoding of one track.
@@ -541,10 +567,33 @@ enum Choice {
     /// Equal to the rest pose: not stored.
     Default,
     Constant(Vec4),
-    Keys {
-        desc: TrackDesc,
-        bytes: Vec<u8>,
-    },
+    Segments(Vec<SegChoice>),
+}
+
+/// Segment layout of the grid.
+#[derive(Clone, Copy)]
+struct Layout {
+    samples: u32,
+    segment_samples: u32,
+    segments: u32,
+}
+
+impl Layout {
+    fn new(samples: u32) -> Layout {
+        let g = SEGMENT_SAMPLES;
+        Layout {
+            samples,
+            segment_samples: g,
+            segments: buffer::segment_count(samples, g),
+        }
+    }
+    fn segment(&self, s: u32) -> Segment {
+        Segment::new(s, self.segment_samples, self.segments, self.samples)
+    }
+    /// The segment that grid position `pos` reads, as the decoder computes it.
+    fn segment_at(&self, pos: f32) -> u32 {
+        ((pos / self.segment_samples as f32) as u32).min(self.segments - 1)
+    }
 }
 
 fn quat_angle(a: Quat, b: Quat) -> f32 {
@@ -555,6 +604,45 @@ fn quat_angle(a: Quat, b: Quat) -> f32 {
 }
 
 impl TrackInput {
+    fn new(
+        kind: TrackKind,
+        joint: u32,
+        values: Vec<Vec4>,
+        rest: Vec4,
+        reach: f32,
+        dropped: u8,
+        step: bool,
+    ) -> TrackInput {
+        let mut t = TrackInput {
+            kind,
+            joint,
+            values,
+            rest,
+            reach,
+            desc: TrackDesc {
+                kind,
+                format: TrackFormat::Segmented,
+                dropped,
+                step,
+                joint,
+                min: [0.0; 4],
+                extent: [0.0; 3],
+            },
+        };
+        let mut min = [f32::INFINITY; 3];
+        let mut max = [f32::NEG_INFINITY; 3];
+        for &v in &t.values {
+            let c = t.stored(v);
+            for i in 0..3 {
+                min[i] = min[i].min(c[i]);
+                max[i] = max[i].max(c[i]);
+            }
+        }
+        t.desc.min = [min[0], min[1], min[2], 0.0];
+        t.desc.extent = [0, 1, 2].map(|i| (max[i] - min[i]).max(0.0));
+        t
+    }
+
     /// Object-space displacement bound of replacing sample value `a` by `b`.
     fn contribution(&self, a: Vec4, b: Vec4) -> f32 {
         match self.kind {
@@ -599,7 +687,7 @@ impl TrackInput {
         let mut out = [0.0; 3];
         let mut o = 0;
         for (c, &x) in a.iter().enumerate() {
-            if c != self.dropped as usize {
+            if c != self.desc.dropped as usize {
                 out[o] = x;
                 o += 1;
             }
@@ -607,179 +695,215 @@ impl TrackInput {
         out
     }
 
-    fn key_positions(&self, stride: u32) -> impl Iterator<Item = usize> + '_ {
-        let n = self.values.len() as u32;
-        (0..keys_for_stride(n, stride)).map(move |k| (k * stride).min(n - 1) as usize)
-    }
-
-    fn encode_quantized(&self, stride: u32, bits: u8) -> (TrackDesc, Vec<u8>) {
-        let keys: Vec<[f32; 3]> = self
-            .key_positions(stride)
-            .map(|p| self.stored(self.values[p]))
-            .collect();
-        let mut min = [f32::INFINITY; 3];
-        let mut max = [f32::NEG_INFINITY; 3];
-        for k in &keys {
-            for c in 0..3 {
-                min[c] = min[c].min(k[c]);
-                max[c] = max[c].max(k[c]);
-            }
-        }
-        let extent = [0, 1, 2].map(|c| (max[c] - min[c]).max(0.0));
-        let levels = ((1u32 << bits) - 1) as f32;
-        let mut w = BitWriter::default();
-        for k in &keys {
-            for c in 0..3 {
-                let q = if extent[c] > 0.0 {
-                    ((k[c] - min[c]) / extent[c] * levels)
-                        .round()
-                        .clamp(0.0, levels) as u32
-                } else {
-                    0
-                };
-                w.put(q, bits as u32);
-            }
-        }
-        let desc = TrackDesc {
-            kind: self.kind,
-            format: TrackFormat::Quantized,
-            bits,
-            dropped: self.dropped,
-            step: self.step,
-            joint: self.joint,
-            stride,
-            key_count: keys.len() as u32,
-            data_offset: 0,
-            min: [min[0], min[1], min[2], 0.0],
-            extent,
-        };
-        (desc, w.finish())
-    }
-
-    fn encode_raw(&self) -> (TrackDesc, Vec<u8>) {
-        let mut bytes = Vec::new();
-        for v in &self.values {
-            let width = if self.kind == TrackKind::Rotation {
-                4
+    /// Sample `p` normalized to the track's range, per stored component.
+    fn normalized(&self, p: usize) -> [f32; 3] {
+        let c = self.stored(self.values[p]);
+        [0, 1, 2].map(|i| {
+            if self.desc.extent[i] > 0.0 {
+                (c[i] - self.desc.min[i]) / self.desc.extent[i]
             } else {
-                3
-            };
-            for &x in &v.to_array()[..width] {
-                bytes.extend_from_slice(&x.to_le_bytes());
+                0.0
             }
+        })
+    }
+
+    /// Keys of segment `seg` at `stride` and `bits` (with a sub-range or not).
+    fn encode_segment(&self, seg: &Segment, stride: u32, bits: u8, with_range: bool) -> SegChoice {
+        let key_count = seg.keys(stride);
+        let positions = (0..key_count).map(|k| (seg.start + seg.key_offset(k, stride)) as usize);
+        let mut bytes;
+        let mut range = None;
+        if bits == RAW_BITS {
+            bytes = Vec::new();
+            let width = components(self.kind, bits);
+            for p in positions {
+                for &x in &self.values[p].to_array()[..width] {
+                    bytes.extend_from_slice(&x.to_le_bytes());
+                }
+            }
+        } else {
+            let keys: Vec<[f32; 3]> = positions.map(|p| self.normalized(p)).collect();
+            let (mut lo, mut hi) = ([0.0f32; 3], [1.0f32; 3]);
+            if with_range {
+                let mut r = [0u8; 6];
+                for c in 0..3 {
+                    let mn = keys.iter().map(|k| k[c]).fold(f32::INFINITY, f32::min);
+                    let mx = keys.iter().map(|k| k[c]).fold(f32::NEG_INFINITY, f32::max);
+                    let q_lo = (mn * 255.0).floor().clamp(0.0, 255.0) as u32;
+                    let q_hi = (mx * 255.0).ceil().clamp(q_lo as f32, 255.0) as u32;
+                    r[c] = q_lo as u8;
+                    r[3 + c] = (q_hi - q_lo) as u8;
+                    lo[c] = r[c] as f32 / 255.0;
+                    hi[c] = r[3 + c] as f32 / 255.0;
+                }
+                range = Some(r);
+            }
+            let levels = ((1u32 << bits) - 1) as f32;
+            let mut w = BitWriter::default();
+            for k in &keys {
+                for c in 0..3 {
+                    // `hi` holds the sub-range's extent (or 1 without one).
+                    let x = if range.is_some() {
+                        if hi[c] > 0.0 {
+                            (k[c] - lo[c]) / hi[c]
+                        } else {
+                            0.0
+                        }
+                    } else {
+                        k[c]
+                    };
+                    let q = (x * levels).round().clamp(0.0, levels) as u32;
+                    w.put(q, bits as u32);
+                }
+            }
+            bytes = w.finish();
         }
-        let desc = TrackDesc {
-            kind: self.kind,
-            format: TrackFormat::Raw,
-            bits: 32,
-            dropped: 0,
-            step: self.step,
-            joint: self.joint,
-            stride: 1,
-            key_count: self.values.len() as u32,
-            data_offset: 0,
-            min: [0.0; 4],
-            extent: [0.0; 3],
-        };
-        (desc, bytes)
+        let len = bytes.len();
+        bytes.extend_from_slice(&[0u8; DATA_PADDING]);
+        SegChoice {
+            keys: SegKeys {
+                bits,
+                stride,
+                range,
+                key_count,
+                keys_at: 0,
+                end: len,
+            },
+            bytes,
+        }
+    }
+
+    /// Decoded value at grid position `pos` under segment choices `segs`.
+    fn decoded_segments(&self, layout: &Layout, segs: &[SegChoice], pos: f32) -> Vec4 {
+        let s = layout.segment_at(pos);
+        let seg = layout.segment(s);
+        let cur = &segs[s as usize];
+        let next = segs.get(s as usize + 1);
+        sample_segment(
+            &self.desc,
+            &cur.bytes,
+            &cur.keys,
+            &seg,
+            next.map(|n| &n.keys),
+            next.map_or(&[][..], |n| &n.bytes),
+            pos - seg.start as f32,
+        )
     }
 
     /// Decoded value at grid position `pos` under `choice`.
-    fn decoded(&self, choice: &Choice, pos: f32) -> Vec4 {
+    fn decoded(&self, layout: &Layout, choice: &Choice, pos: f32) -> Vec4 {
         match choice {
             Choice::Default => self.rest,
             Choice::Constant(v) => *v,
-            Choice::Keys { desc, bytes } => {
-                let last = (self.values.len() - 1) as u32;
-                match self.kind {
-                    TrackKind::Rotation => Vec4::from(sample_rotation(desc, bytes, pos, last)),
-                    _ => sample_vec3(desc, bytes, pos, last).extend(0.0),
-                }
-            }
+            Choice::Segments(segs) => self.decoded_segments(layout, segs, pos),
         }
     }
 
-    fn max_error(&self, choice: &Choice) -> f32 {
-        (0..self.values.len())
-            .map(|i| self.contribution(self.values[i], self.decoded(choice, i as f32)))
-            .fold(0.0, f32::max)
+    /// Largest contribution over the samples segment `s` owns, with `cur` as its keys and
+    /// `next` as the next segment's.
+    fn segment_error(
+        &self,
+        seg: &Segment,
+        cur: &SegChoice,
+        next: Option<&SegChoice>,
+        limit: f32,
+    ) -> f32 {
+        let mut worst = 0.0f32;
+        for o in 0..seg.owned {
+            let v = sample_segment(
+                &self.desc,
+                &cur.bytes,
+                &cur.keys,
+                seg,
+                next.map(|n| &n.keys),
+                next.map_or(&[][..], |n| &n.bytes),
+                o as f32,
+            );
+            worst = worst.max(self.contribution(self.values[(seg.start + o) as usize], v));
+            if worst > limit {
+                break;
+            }
+        }
+        worst
     }
 
-    /// The cheapest encoding whose contribution stays within `budget` (asset units).
-    fn choose(&self, budget: f32, max_stride: u32) -> Choice {
-        if self.max_deviation_from(self.rest) <= budget {
+    /// The cheapest keys for segment `s` whose contribution stays within `budget` at its
+    /// samples, given the next segment's keys.
+    fn choose_segment(
+        &self,
+        layout: &Layout,
+        s: u32,
+        budget: f32,
+        next: Option<&SegChoice>,
+        max_stride: u32,
+    ) -> SegChoice {
+        let seg = layout.segment(s);
+        let mut best: Option<SegChoice> = None;
+        let top = max_stride.min(layout.segment_samples).min(seg.owned.max(1));
+        let mut misses = 0;
+        for stride in 1..=top {
+            let mut any = false;
+            for with_range in [false, true] {
+                let try_bits = |bits: u8| {
+                    let c = self.encode_segment(&seg, stride, bits, with_range);
+                    let ok = self.segment_error(&seg, &c, next, budget) <= budget;
+                    (ok, c)
+                };
+                let (ok_max, at_max) = try_bits(MAX_BITS);
+                if !ok_max {
+                    continue;
+                }
+                any = true;
+                let (mut lo, mut hi, mut found) = (1u8, MAX_BITS, at_max);
+                while lo < hi {
+                    let mid = (lo + hi) / 2;
+                    let (ok, c) = try_bits(mid);
+                    if ok {
+                        hi = mid;
+                        found = c;
+                    } else {
+                        lo = mid + 1;
+                    }
+                }
+                if best.as_ref().is_none_or(|b| found.bits() < b.bits()) {
+                    best = Some(found);
+                }
+            }
+            // Past a few strides that no bit rate can meet, longer ones will not either.
+            misses = if any { 0 } else { misses + 1 };
+            if misses >= 4 {
+                break;
+            }
+        }
+        best.unwrap_or_else(|| self.encode_segment(&seg, 1, RAW_BITS, false))
+    }
+
+    /// The cheapest encoding whose contribution stays within each segment's budget.
+    fn choose(&self, layout: &Layout, budgets: &[f32], max_stride: u32) -> Choice {
+        let least = budgets.iter().copied().fold(f32::INFINITY, f32::min);
+        if self.max_deviation_from(self.rest) <= least {
             return Choice::Default;
         }
         let mean = self.mean();
-        if self.max_deviation_from(mean) <= budget {
+        if self.max_deviation_from(mean) <= least {
             return Choice::Constant(mean);
         }
-        let mut best: Option<(usize, Choice)> = None;
-        let n = self.values.len() as u32;
-        let mut stride = 1u32;
-        while stride <= max_stride && (stride == 1 || stride < n) {
-            let try_bits = |bits: u8| {
-                let (desc, mut bytes) = self.encode_quantized(stride, bits);
-                bytes.extend_from_slice(&[0u8; DATA_PADDING]);
-                let choice = Choice::Keys { desc, bytes };
-                (self.max_error(&choice) <= budget, choice)
-            };
-            let (ok_max, at_max) = try_bits(MAX_BITS);
-            if !ok_max {
-                break;
-            }
-            let (mut lo, mut hi, mut found) = (1u8, MAX_BITS, at_max);
-            while lo < hi {
-                let mid = (lo + hi) / 2;
-                let (ok, c) = try_bits(mid);
-                if ok {
-                    hi = mid;
-                    found = c;
-                } else {
-                    lo = mid + 1;
-                }
-            }
-            let size = keys_for_stride(n, stride) as usize * 3 * hi as usize;
-            if best.as_ref().is_none_or(|(s, _)| size < *s) {
-                best = Some((size, found));
-            }
-            stride *= 2;
+        let mut segs: Vec<SegChoice> = Vec::with_capacity(layout.segments as usize);
+        for s in (0..layout.segments).rev() {
+            let c = self.choose_segment(layout, s, budgets[s as usize], segs.last(), max_stride);
+            segs.push(c);
         }
-        match best {
-            Some((_, c)) => c,
-            None => self.raw(),
-        }
+        segs.reverse();
+        Choice::Segments(segs)
     }
 
     /// Every grid sample stored as it is (lossless on the grid).
-    fn raw(&self) -> Choice {
-        let (desc, mut bytes) = self.encode_raw();
-        bytes.extend_from_slice(&[0u8; DATA_PADDING]);
-        Choice::Keys { desc, bytes }
-    }
-}
-
-#[derive(Default)]
-struct BitWriter {
-    bytes: Vec<u8>,
-    bit: usize,
-}
-
-impl BitWriter {
-    fn put(&mut self, value: u32, bits: u32) {
-        for b in 0..bits {
-            if self.bit.is_multiple_of(8) {
-                self.bytes.push(0);
-            }
-            if (value >> b) & 1 == 1 {
-                let last = self.bytes.len() - 1;
-                self.bytes[last] |= 1 << (self.bit % 8);
-            }
-            self.bit += 1;
-        }
-    }
-    fn finish(self) -> Vec<u8> {
-        self.bytes
+    fn raw(&self, layout: &Layout) -> Choice {
+        Choice::Segments(
+            (0..layout.segments)
+                .map(|s| self.encode_segment(&layout.segment(s), 1, RAW_BITS, false))
+                .collect(),
+        )
     }
 }
 
@@ -938,15 +1062,15 @@ fn track_inputs(
                     }
                 }
             }
-            inputs.push(TrackInput {
+            inputs.push(TrackInput::new(
                 kind,
-                joint: k as u32,
+                k as u32,
                 values,
                 rest,
-                reach: reach[k],
+                reach[k],
                 dropped,
-                step: step[k][slot],
-            });
+                step[k][slot],
+            ));
         }
     }
 
@@ -963,16 +1087,72 @@ fn resampling_errors(
     offsets: &[u32],
     shell_units: f32,
 ) -> Result<Vec<f32>, CompressError> {
-    let raw: Vec<Choice> = inputs
-        .iter()
-        .map(|t| {
-            let (desc, mut bytes) = t.encode_raw();
-            bytes.extend_from_slice(&[0u8; DATA_PADDING]);
-            Choice::Keys { desc, bytes }
-        })
-        .collect();
-    let lossless = assemble(clip, grid, inputs, &raw, offsets)?;
+    let layout = Layout::new(grid.n as u32);
+    let raw: Vec<Choice> = inputs.iter().map(|t| t.raw(&layout)).collect();
+    let lossless = assemble(clip, grid, &layout, inputs, &raw, offsets)?;
     Ok(grid_errors(grid, skeleton, &lossless, shell_units))
+}
+
+/// Errors of the in-memory encoding at evaluation times `range`, written into `errors`;
+/// returns the pairs measured. Decodes exactly as the buffer does.
+struct Evaluator<'a> {
+    grid: &'a Grid,
+    skeleton: &'a Skeleton,
+    layout: Layout,
+    verts: [Vec3; 3],
+    pose: Vec<Transform>,
+    model: Vec<Mat4>,
+}
+
+impl Evaluator<'_> {
+    fn run(
+        &mut self,
+        inputs: &[TrackInput],
+        choices: &[Choice],
+        range: std::ops::Range<usize>,
+        errors: &mut [f32],
+    ) -> usize {
+        let j = self.grid.joints;
+        for i in range.clone() {
+            self.pose.copy_from_slice(self.skeleton.rest_pose());
+            let pos = self.grid.eval_pos[i];
+            for (t, c) in inputs.iter().zip(choices) {
+                let v = t.decoded(&self.layout, c, pos);
+                let out = &mut self.pose[t.joint as usize];
+                match t.kind {
+                    TrackKind::Rotation => out.rotation = Quat::from_vec4(v),
+                    TrackKind::Translation => out.translation = v.truncate(),
+                    TrackKind::Scale => out.scale = v.truncate(),
+                }
+            }
+            local_to_model(
+                self.skeleton.parents(),
+                &self.pose,
+                Mat4::IDENTITY,
+                &mut self.model,
+            );
+            let raw = &self.grid.eval_model[i * j..(i + 1) * j];
+            for ((e, r), l) in errors[i * j..(i + 1) * j]
+                .iter_mut()
+                .zip(raw)
+                .zip(&self.model)
+            {
+                *e = vertex_error(r, l, &self.verts);
+            }
+        }
+        range.len() * j
+    }
+
+    /// Evaluation times a change to segment `s` of one track can move: from the start of
+    /// the previous segment (whose last keys interpolate towards segment `s`) to the end
+    /// of segment `s`.
+    fn window(&self, s: u32) -> std::ops::Range<usize> {
+        let g = self.layout.segment_samples as f32;
+        let lo = (s as f32 - 1.0).max(0.0) * g;
+        let hi = ((s + 1) as f32 * g).min((self.grid.n - 1) as f32);
+        let pos = &self.grid.eval_pos;
+        pos.partition_point(|&p| p < lo)..pos.partition_point(|&p| p <= hi)
+    }
 }
 
 /// Compresses `clip` (of `skeleton`) to meet `settings.error_threshold_cm` at the raw clip's
@@ -1049,24 +1229,34 @@ pub fn compress(
         .iter()
         .map(|&e| e <= threshold * UNFIXABLE_SHARE)
         .collect();
+    let layout = Layout::new(grid.n as u32);
+    let segments = layout.segments as usize;
 
-    // Initial choice: a share of the threshold per track on the longest chain through it.
-    let mut budgets: Vec<f32> = inputs
+    // Initial choice: a share of the threshold per track on the longest chain through it,
+    // the same in every segment.
+    let mut budgets: Vec<Vec<f32>> = inputs
         .iter()
-        .map(|t| threshold * 0.9 / (deepest_below[t.joint as usize].max(1) as f32).sqrt())
+        .map(|t| {
+            vec![threshold * 0.9 / (deepest_below[t.joint as usize].max(1) as f32).sqrt(); segments]
+        })
         .collect();
     let max_stride = settings.max_key_stride;
     let mut choices: Vec<Choice> = inputs
         .iter()
         .zip(&budgets)
-        .map(|(t, &b)| t.choose(b, max_stride))
+        .map(|(t, b)| t.choose(&layout, b, max_stride))
         .collect();
-
-    let build = |choices: &[Choice]| -> Result<CompressedClip, CompressError> {
-        assemble(clip, &grid, &inputs, choices, &offsets)
+    let mut eval = Evaluator {
+        grid: &grid,
+        skeleton,
+        layout,
+        verts: shell(shell_units),
+        pose: vec![Transform::IDENTITY; j],
+        model: vec![Mat4::IDENTITY; j],
     };
-    let mut compressed = build(&choices)?;
-    let mut errors = grid_errors(&grid, skeleton, &compressed, shell_units);
+    let all = 0..grid.eval_times.len();
+    let mut errors = vec![0.0f32; grid.eval_times.len() * j];
+    let mut work = eval.run(&inputs, &choices, all.clone(), &mut errors);
     // The tracks of each joint: `inputs` is in joint order, at most three per joint.
     let mut first_track = vec![inputs.len(); j + 1];
     for (ti, t) in inputs.iter().enumerate().rev() {
@@ -1075,13 +1265,11 @@ pub fn compress(
     for k in (0..j).rev() {
         first_track[k] = first_track[k].min(first_track[k + 1]);
     }
-    // Each search step rebuilds the clip and measures every (sample, joint) pair: the steps
-    // are capped so that their total work stays below `MAX_SEARCH_WORK` pair evaluations.
-    let pairs_per_step = errors.len().max(1);
-    let mut work_left = MAX_SEARCH_WORK / pairs_per_step;
+    // Every search step measures the evaluation times it can change: the steps stop when
+    // their total reaches `MAX_SEARCH_WORK` pair evaluations.
     let mut repair_steps = 0;
-    let max_steps = (64 + 8 * inputs.len()).min(work_left);
-    while repair_steps < max_steps {
+    let max_steps = 64 + 8 * inputs.len() * segments;
+    while repair_steps < max_steps && work < MAX_SEARCH_WORK {
         let Some((worst, &max)) = errors
             .iter()
             .enumerate()
@@ -1097,18 +1285,25 @@ pub fn compress(
         // The track on the worst joint's chain that contributes most at that time.
         let raw_pose = &grid.eval_local[i * j..(i + 1) * j];
         let pos = grid.eval_pos[i];
+        let s = layout.segment_at(pos);
         let mut pick: Option<(usize, f32)> = None;
         let mut a = joint;
         while a != NO_PARENT {
             let tracks = first_track[a as usize]..first_track[a as usize + 1];
             for (ti, t) in inputs[tracks.clone()].iter().enumerate() {
                 let ti = tracks.start + ti;
-                if let Choice::Keys { desc, .. } = &choices[ti] {
-                    if desc.format == TrackFormat::Raw {
+                if let Choice::Segments(segs) = &choices[ti] {
+                    let next_raw = segs
+                        .get(s as usize + 1)
+                        .is_none_or(|n| n.keys.bits == RAW_BITS);
+                    if segs[s as usize].keys.bits == RAW_BITS && next_raw {
                         continue;
                     }
                 }
-                let c = t.contribution(t.of(&raw_pose[a as usize]), t.decoded(&choices[ti], pos));
+                let c = t.contribution(
+                    t.of(&raw_pose[a as usize]),
+                    t.decoded(&layout, &choices[ti], pos),
+                );
                 if pick.is_none_or(|(_, best)| c > best) {
                     pick = Some((ti, c));
                 }
@@ -1118,16 +1313,48 @@ pub fn compress(
         let Some((ti, c)) = pick else {
             break;
         };
-        budgets[ti] = (budgets[ti] * 0.5).min(c * 0.5).max(f32::MIN_POSITIVE);
-        choices[ti] = inputs[ti].choose(budgets[ti], max_stride);
-        compressed = build(&choices)?;
-        errors = grid_errors(&grid, skeleton, &compressed, shell_units);
+        let tighten = |b: f32| (b * 0.5).min(c * 0.5).max(f32::MIN_POSITIVE);
+        match &mut choices[ti] {
+            Choice::Segments(segs) => {
+                // The segment the time reads, and the next one when the time lies after
+                // the segment's last key (it interpolates towards the next one's first).
+                let seg = layout.segment(s);
+                let last_key = seg.key_offset(
+                    segs[s as usize].keys.key_count - 1,
+                    segs[s as usize].keys.stride,
+                );
+                let tail = !seg.last && pos - seg.start as f32 > last_key as f32;
+                let mut touched = vec![s];
+                if tail {
+                    touched.insert(0, s + 1);
+                }
+                for &u in &touched {
+                    let b = &mut budgets[ti][u as usize];
+                    *b = tighten(*b);
+                    let next = segs.get(u as usize + 1).cloned();
+                    segs[u as usize] = inputs[ti].choose_segment(
+                        &layout,
+                        u,
+                        budgets[ti][u as usize],
+                        next.as_ref(),
+                        max_stride,
+                    );
+                }
+                let lo = eval.window(s).start;
+                let hi = eval.window(*touched.iter().max().unwrap_or(&s)).end;
+                work += eval.run(&inputs, &choices, lo..hi, &mut errors);
+            }
+            _ => {
+                for b in &mut budgets[ti] {
+                    *b = tighten(*b);
+                }
+                choices[ti] = inputs[ti].choose(&layout, &budgets[ti], max_stride);
+                work += eval.run(&inputs, &choices, all.clone(), &mut errors);
+            }
+        }
         repair_steps += 1;
     }
-    work_left -= repair_steps;
 
-    // Relaxation: where the measured error leaves room, give tracks (largest first) twice
-    // their budget and keep the cheaper encoding if the whole clip still meets the threshold.
     let fits = |errors: &[f32]| {
         errors
             .iter()
@@ -1152,41 +1379,56 @@ pub fn compress(
         }
         for (ti, t) in inputs.iter().enumerate() {
             if over[t.joint as usize] {
-                choices[ti] = t.raw();
+                choices[ti] = t.raw(&layout);
             }
         }
-        compressed = build(&choices)?;
-        errors = grid_errors(&grid, skeleton, &compressed, shell_units);
+        work += eval.run(&inputs, &choices, all.clone(), &mut errors);
     }
+
+    // Relaxation: where the measured error leaves room, give each track's segments (largest
+    // first) twice their budget and keep the cheaper keys if every time they can move
+    // still meets the threshold.
     let mut relax_steps = 0;
     if fits(&errors) {
+        let mut saved = Vec::new();
         'relax: for _round in 0..RELAX_ROUNDS {
-            let mut order: Vec<usize> = (0..inputs.len()).collect();
-            order.sort_by_key(|&ti| std::cmp::Reverse(choice_bits(&choices[ti])));
+            let mut order: Vec<(usize, usize, usize)> = Vec::new();
+            for (ti, c) in choices.iter().enumerate() {
+                if let Choice::Segments(segs) = c {
+                    order.extend(segs.iter().enumerate().map(|(s, sc)| (sc.bits(), ti, s)));
+                }
+            }
+            order.sort_by_key(|&(bits, ti, s)| (std::cmp::Reverse(bits), ti, s));
             let mut changed = false;
-            for ti in order {
-                if choice_bits(&choices[ti]) == 0 {
-                    continue;
-                }
-                let trial_budget = budgets[ti] * 2.0;
-                let trial = inputs[ti].choose(trial_budget, max_stride);
-                if choice_bits(&trial) >= choice_bits(&choices[ti]) {
-                    continue;
-                }
-                if relax_steps >= work_left {
+            for (_, ti, s) in order {
+                if work >= MAX_SEARCH_WORK {
                     break 'relax;
                 }
-                let previous = std::mem::replace(&mut choices[ti], trial);
-                let candidate = build(&choices)?;
-                let trial_errors = grid_errors(&grid, skeleton, &candidate, shell_units);
+                let Choice::Segments(segs) = &mut choices[ti] else {
+                    continue;
+                };
+                let trial_budget = budgets[ti][s] * 2.0;
+                let next = segs.get(s + 1);
+                let trial =
+                    inputs[ti].choose_segment(&layout, s as u32, trial_budget, next, max_stride);
+                if trial.bits() >= segs[s].bits() {
+                    continue;
+                }
+                let previous = std::mem::replace(&mut segs[s], trial);
+                let window = eval.window(s as u32);
+                let pairs = window.start * j..window.end * j;
+                saved.clear();
+                saved.extend_from_slice(&errors[pairs.clone()]);
+                work += eval.run(&inputs, &choices, window, &mut errors);
                 relax_steps += 1;
-                if fits(&trial_errors) {
-                    budgets[ti] = trial_budget;
-                    compressed = candidate;
-                    errors = trial_errors;
+                if fits_range(&errors, &fixable, threshold, pairs.clone()) {
+                    budgets[ti][s] = trial_budget;
                     changed = true;
                 } else {
-                    choices[ti] = previous;
+                    if let Choice::Segments(segs) = &mut choices[ti] {
+                        segs[s] = previous;
+                    }
+                    errors[pairs].copy_from_slice(&saved);
                 }
             }
             if !changed {
@@ -1195,6 +1437,8 @@ pub fn compress(
         }
     }
 
+    let compressed = assemble(clip, &grid, &layout, &inputs, &choices, &offsets)?;
+    let errors = grid_errors(&grid, skeleton, &compressed, shell_units);
     let stats = stats_from(
         errors,
         threshold,
@@ -1202,29 +1446,18 @@ pub fn compress(
         j,
         &grid.eval_times,
     );
+    let source_key_bytes = source_key_bytes(clip);
     let mut report = CompressionReport {
         raw_bytes: j * grid.n * 40,
-        clip_key_bytes: clip
-            .translations
-            .iter()
-            .chain(&clip.scales)
-            .map(|t| t.times.len() * 4 + t.values.len() * 12)
-            .chain(
-                clip.rotations
-                    .iter()
-                    .map(|t| t.times.len() * 4 + t.values.len() * 16),
-            )
-            .chain(
-                clip.weights
-                    .iter()
-                    .map(|t| t.times.len() * 4 + t.values.len() * 4),
-            )
-            .sum(),
+        clip_key_bytes: source_key_bytes,
+        source_key_bytes,
         compressed_bytes: compressed.size_bytes(),
         ratio: (j * grid.n * 40) as f64 / compressed.size_bytes() as f64,
+        ratio_vs_source: source_key_bytes as f64 / compressed.size_bytes() as f64,
         error: stats,
         sample_count: grid.n as u32,
         sample_rate_hz: grid.rate_hz,
+        segment_samples: layout.segment_samples,
         default_tracks: 0,
         constant_tracks: 0,
         quantized_tracks: 0,
@@ -1234,24 +1467,62 @@ pub fn compress(
         repair_steps,
         relax_steps,
     };
-    let (mut bits, mut strides) = (0.0f32, 0.0f32);
+    let (mut bits, mut strides, mut quantized_segments) = (0.0f32, 0.0f32, 0usize);
     for c in &choices {
         match c {
             Choice::Default => report.default_tracks += 1,
             Choice::Constant(_) => report.constant_tracks += 1,
-            Choice::Keys { desc, .. } if desc.format == TrackFormat::Raw => report.raw_tracks += 1,
-            Choice::Keys { desc, .. } => {
+            Choice::Segments(segs) if segs.iter().all(|s| s.keys.bits == RAW_BITS) => {
+                report.raw_tracks += 1
+            }
+            Choice::Segments(segs) => {
                 report.quantized_tracks += 1;
-                bits += desc.bits as f32;
-                strides += desc.stride as f32;
+                for s in segs.iter().filter(|s| s.keys.bits != RAW_BITS) {
+                    bits += s.keys.bits as f32;
+                    strides += s.keys.stride as f32;
+                    quantized_segments += 1;
+                }
             }
         }
     }
-    if report.quantized_tracks > 0 {
-        report.mean_bits = bits / report.quantized_tracks as f32;
-        report.mean_stride = strides / report.quantized_tracks as f32;
+    if quantized_segments > 0 {
+        report.mean_bits = bits / quantized_segments as f32;
+        report.mean_stride = strides / quantized_segments as f32;
     }
     Ok((compressed, report))
+}
+
+/// True when every fixable pair in `pairs` is within the threshold.
+fn fits_range(
+    errors: &[f32],
+    fixable: &[bool],
+    threshold: f32,
+    pairs: std::ops::Range<usize>,
+) -> bool {
+    errors[pairs.clone()]
+        .iter()
+        .zip(&fixable[pairs])
+        .all(|(&e, &fix)| e <= threshold || !fix)
+}
+
+/// The source clip's own key data: 4 bytes per key time and per stored component
+/// (CUBICSPLINE tangents included), over every track.
+fn source_key_bytes(clip: &Clip) -> usize {
+    clip.translations
+        .iter()
+        .chain(&clip.scales)
+        .map(|t| t.times.len() * 4 + t.values.len() * 12)
+        .chain(
+            clip.rotations
+                .iter()
+                .map(|t| t.times.len() * 4 + t.values.len() * 16),
+        )
+        .chain(
+            clip.weights
+                .iter()
+                .map(|t| t.times.len() * 4 + t.values.len() * 4),
+        )
+        .sum()
 }
 
 /// Rounds of the relaxation pass.
@@ -1266,22 +1537,11 @@ const MAX_EXACT_REACH_WORK: usize = 1 << 18;
 /// ordinary rigs (tens to hundreds of joints) never reach it.
 const MAX_SEARCH_WORK: usize = 1 << 27;
 
-/// Stored size of a choice, bits.
-fn choice_bits(c: &Choice) -> usize {
-    match c {
-        Choice::Default => 0,
-        Choice::Constant(_) => 128,
-        Choice::Keys { desc, bytes } => match desc.format {
-            TrackFormat::Quantized => desc.key_count as usize * 3 * desc.bits as usize,
-            _ => (bytes.len() - DATA_PADDING) * 8,
-        },
-    }
-}
-
-/// Lays the chosen tracks and the raw weight samples into one buffer.
+/// Lays the chosen tracks, segment by segment, and the raw weight samples into one buffer.
 fn assemble(
     clip: &Clip,
     grid: &Grid,
+    layout: &Layout,
     inputs: &[TrackInput],
     choices: &[Choice],
     offsets: &[u32],
@@ -1292,23 +1552,32 @@ fn assemble(
         match c {
             Choice::Default => {}
             Choice::Constant(v) => tracks.push(TrackDesc {
-                kind: t.kind,
                 format: TrackFormat::Constant,
-                bits: 0,
                 dropped: 0,
-                step: false,
-                joint: t.joint,
-                stride: 1,
-                key_count: 1,
-                data_offset: 0,
                 min: v.to_array(),
                 extent: [0.0; 3],
+                ..t.desc
             }),
-            Choice::Keys { desc, bytes } => {
-                let mut desc = *desc;
-                desc.data_offset = data.len() as u32;
-                data.extend_from_slice(&bytes[..bytes.len() - DATA_PADDING]);
-                tracks.push(desc);
+            Choice::Segments(_) => tracks.push(t.desc),
+        }
+    }
+    let mut segment_offsets = Vec::with_capacity(layout.segments as usize);
+    for s in 0..layout.segments as usize {
+        segment_offsets.push(data.len() as u32);
+        for c in choices {
+            if let Choice::Segments(segs) = c {
+                let k = &segs[s];
+                let flag = if k.keys.range.is_some() {
+                    RANGE_FLAG
+                } else {
+                    0
+                };
+                data.push(k.keys.bits | flag);
+                data.push(k.keys.stride as u8);
+                if let Some(r) = k.keys.range {
+                    data.extend_from_slice(&r);
+                }
+                data.extend_from_slice(&k.bytes[..k.bytes.len() - DATA_PADDING]);
             }
         }
     }
@@ -1351,8 +1620,10 @@ fn assemble(
         sample_rate_hz: grid.rate_hz,
         sample_count: grid.n as u32,
         joint_count: grid.joints as u32,
+        segment_samples: layout.segment_samples,
         tracks: &tracks,
         weights: &weights,
+        segment_offsets: &segment_offsets,
         data: &data,
     })?)
 }

@@ -63,24 +63,26 @@
 mod buffer;
 mod container;
 mod encode;
+mod legacy;
 mod units;
 pub(crate) use encode::{shell, vertex_error};
 #[cfg(test)]
 mod tests;
 
-pub use buffer::FormatError;
+pub use buffer::{BufferVersion, FormatError, MAX_SEGMENT_SAMPLES};
 pub use container::{
     CompressedAsset, ContainerError, ContainerInfo, CONTAINER_EXTENSION, CONTAINER_MAGIC,
     CONTAINER_VERSION,
 };
 pub use encode::{
     compress, measure_error, CompressionReport, ErrorEvaluator, ErrorStats, MAX_SAMPLES,
+    SEGMENT_SAMPLES,
 };
 pub use units::{guess_units, UnitGuess, ASSUMED_FIGURE_CM, UNIT_CONVENTIONS};
 
 use crate::local_to_model::{check_len, JobError};
 use crate::transform::Transform;
-use glam::{Quat, Vec3, Vec4};
+use glam::{Quat, Vec4};
 
 /// Asset units per centimetre for assets in metres (glTF).
 pub const UNITS_PER_CM_METRES: f32 = 0.01;
@@ -211,10 +213,9 @@ pub enum TrackKind {
 pub enum TrackFormat {
     /// One full-precision value (`min` holds it; rotations as x, y, z, w).
     Constant = 0,
-    /// Range-reduced fixed point, `bits` per component, 3 components per key.
-    Quantized = 1,
-    /// Raw `f32` keys (3 per vector, 4 per rotation).
-    Raw = 2,
+    /// Keys in every segment, each segment with its own bit rate (1–24 bits per component,
+    /// or raw `f32`), key stride and optional sub-range of the track's range.
+    Segmented = 1,
 }
 
 /// One joint track of a compressed clip (a row of the buffer's track table).
@@ -224,8 +225,6 @@ pub struct TrackDesc {
     pub kind: TrackKind,
     /// How the values are stored.
     pub format: TrackFormat,
-    /// Bits per component (1–24) for [`TrackFormat::Quantized`]; 32 for raw; 0 for constant.
-    pub bits: u8,
     /// Rotation: the dropped component (0 = x … 3 = w), rebuilt as non-negative.
     pub dropped: u8,
     /// STEP track: each key holds until the next one (the source track was STEP and the grid
@@ -233,13 +232,7 @@ pub struct TrackDesc {
     pub step: bool,
     /// Joint index.
     pub joint: u32,
-    /// Samples per key (≥ 1): key `k` holds sample `min(k × stride, sample_count − 1)`.
-    pub stride: u32,
-    /// Stored keys: `ceil((sample_count − 1) / stride) + 1` (1 for constants).
-    pub key_count: u32,
-    /// Byte offset of the track's keys in the data block.
-    pub data_offset: u32,
-    /// Range minimum per stored component (constants: the value).
+    /// Range minimum per stored component (constants: the value, rotations as x, y, z, w).
     pub min: [f32; 4],
     /// Range extent per stored component (`max − min`, ≥ 0).
     pub extent: [f32; 3],
@@ -265,8 +258,12 @@ pub struct CompressedClip {
     sample_rate_hz: f32,
     sample_count: u32,
     joint_count: u32,
+    segment_samples: u32,
+    segment_count: u32,
     tracks: Vec<TrackDesc>,
     weights: Vec<WeightTrackDesc>,
+    /// Start of the segment offset table (`segment_count` × u32) in `bytes`.
+    segment_table: usize,
     /// Start of the data block in `bytes`.
     data_start: usize,
     /// Length of the data block (including its read padding).
@@ -298,6 +295,18 @@ impl CompressedClip {
         self.sample_count
     }
 
+    /// Grid samples per segment (the last segment also holds the final sample).
+    #[must_use]
+    pub fn segment_samples(&self) -> u32 {
+        self.segment_samples
+    }
+
+    /// Segments of the clip (≥ 1).
+    #[must_use]
+    pub fn segment_count(&self) -> u32 {
+        self.segment_count
+    }
+
     /// Joints of the skeleton the clip was compressed for (the output pose's minimum length).
     #[must_use]
     pub fn joint_count(&self) -> u32 {
@@ -316,7 +325,8 @@ impl CompressedClip {
         &self.weights
     }
 
-    /// The whole versioned buffer (what [`CompressedClip::from_bytes`] reads back).
+    /// The whole versioned buffer (what [`CompressedClip::from_bytes`] reads back). Buffers
+    /// of older versions are converted on read: this is always the current version.
     #[must_use]
     pub fn as_bytes(&self) -> &[u8] {
         &self.bytes
@@ -332,6 +342,14 @@ impl CompressedClip {
         &self.bytes[self.data_start..self.data_start + self.data_len]
     }
 
+    /// Byte offset of segment `s` in the data block.
+    #[inline]
+    fn segment_offset(&self, s: u32) -> usize {
+        let at = self.segment_table + 4 * s as usize;
+        let b = &self.bytes[at..at + 4];
+        u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize
+    }
+
     /// Sampling position for `time`: `(sample index as f32)`, clamped to the grid.
     #[inline]
     fn grid_position(&self, time: f32) -> f32 {
@@ -339,17 +357,49 @@ impl CompressedClip {
         (time.clamp(0.0, self.duration_secs) * self.sample_rate_hz).clamp(0.0, last)
     }
 
+    /// Geometry of segment `s`.
+    #[inline]
+    fn segment(&self, s: u32) -> Segment {
+        Segment::new(
+            s,
+            self.segment_samples,
+            self.segment_count,
+            self.sample_count,
+        )
+    }
+
     /// Writes every joint track at `time` into `local` (no checks: see [`DecompressionJob`]).
     fn sample_kernel(&self, time: f32, local: &mut [Transform]) {
         let pos = self.grid_position(time);
         let data = self.data();
-        let last = self.sample_count - 1;
+        let s = ((pos / self.segment_samples as f32) as u32).min(self.segment_count - 1);
+        let here = self.segment(s);
+        let offset = pos - here.start as f32;
+        let next = (!here.last).then(|| self.segment(s + 1));
+        let mut a = self.segment_offset(s);
+        let mut b = if next.is_some() {
+            self.segment_offset(s + 1)
+        } else {
+            0
+        };
         for desc in &self.tracks {
             let out = &mut local[desc.joint as usize];
+            let value = if desc.format == TrackFormat::Constant {
+                Vec4::from_array(desc.min)
+            } else {
+                let cur = SegKeys::parse(desc.kind, data, a, &here);
+                a = cur.end;
+                let following = next.as_ref().map(|n| {
+                    let k = SegKeys::parse(desc.kind, data, b, n);
+                    b = k.end;
+                    k
+                });
+                sample_segment(desc, data, &cur, &here, following.as_ref(), data, offset)
+            };
             match desc.kind {
-                TrackKind::Rotation => out.rotation = sample_rotation(desc, data, pos, last),
-                TrackKind::Translation => out.translation = sample_vec3(desc, data, pos, last),
-                TrackKind::Scale => out.scale = sample_vec3(desc, data, pos, last),
+                TrackKind::Rotation => out.rotation = Quat::from_vec4(value),
+                TrackKind::Translation => out.translation = value.truncate(),
+                TrackKind::Scale => out.scale = value.truncate(),
             }
         }
     }
@@ -435,7 +485,113 @@ impl DecompressionJob<'_> {
 }
 
 // ---------------------------------------------------------------------------------------
-// Key decoding, shared by the decompressor and the compressor's error evaluation.
+// Segments and key decoding, shared by the decompressor and the compressor.
+
+/// Bits-per-component value that marks raw `f32` keys in a segment header.
+pub(crate) const RAW_BITS: u8 = 32;
+/// Flag in a segment header's first byte: a sub-range (6 bytes) follows the header.
+pub(crate) const RANGE_FLAG: u8 = 0x80;
+
+/// Which samples a segment owns: `[start, start + owned)`; the last one also owns the final
+/// sample (its `owned` counts it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Segment {
+    pub start: u32,
+    pub owned: u32,
+    pub last: bool,
+}
+
+impl Segment {
+    #[inline]
+    pub(crate) fn new(s: u32, segment_samples: u32, segment_count: u32, samples: u32) -> Segment {
+        let start = s * segment_samples;
+        let last = s + 1 >= segment_count;
+        let owned = if last {
+            samples - start
+        } else {
+            segment_samples
+        };
+        Segment { start, owned, last }
+    }
+
+    /// Keys a track with `stride` stores in this segment: every `stride`-th owned sample,
+    /// plus the final sample in the last segment.
+    #[inline]
+    pub(crate) fn keys(&self, stride: u32) -> u32 {
+        if self.last {
+            buffer::keys_for_stride(self.owned, stride)
+        } else {
+            self.owned.div_ceil(stride)
+        }
+    }
+
+    /// Segment-local sample index of key `k` at `stride`.
+    #[inline]
+    pub(crate) fn key_offset(&self, k: u32, stride: u32) -> u32 {
+        (k * stride).min(self.owned - 1)
+    }
+}
+
+/// One track's keys in one segment, as laid out in the data block.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct SegKeys {
+    pub bits: u8,
+    pub stride: u32,
+    /// Sub-range in 1/255ths of the track range: min x, y, z, extent x, y, z (or none).
+    pub range: Option<[u8; 6]>,
+    pub key_count: u32,
+    /// Byte offset of the first key.
+    pub keys_at: usize,
+    /// Byte offset just past the keys.
+    pub end: usize,
+}
+
+/// Components stored per key: 3, or 4 for a raw rotation.
+#[inline]
+pub(crate) fn components(kind: TrackKind, bits: u8) -> usize {
+    if bits == RAW_BITS && kind == TrackKind::Rotation {
+        4
+    } else {
+        3
+    }
+}
+
+/// Bytes of `keys` keys at `bits` per component.
+#[inline]
+pub(crate) fn key_bytes(kind: TrackKind, bits: u8, keys: u32) -> usize {
+    let comps = components(kind, bits);
+    if bits == RAW_BITS {
+        keys as usize * comps * 4
+    } else {
+        (keys as usize * comps * bits as usize).div_ceil(8)
+    }
+}
+
+impl SegKeys {
+    /// Reads the header at `at` (validated when the buffer was read).
+    #[inline]
+    pub(crate) fn parse(kind: TrackKind, data: &[u8], at: usize, seg: &Segment) -> SegKeys {
+        let flags = data[at];
+        let bits = flags & !RANGE_FLAG;
+        let stride = data[at + 1] as u32;
+        let (range, keys_at) = if flags & RANGE_FLAG != 0 {
+            let mut r = [0u8; 6];
+            r.copy_from_slice(&data[at + 2..at + 8]);
+            (Some(r), at + 8)
+        } else {
+            (None, at + 2)
+        };
+        let key_count = seg.keys(stride);
+        SegKeys {
+            bits,
+            stride,
+            range,
+            key_count,
+            keys_at,
+            end: keys_at + key_bytes(kind, bits, key_count),
+        }
+    }
+}
 
 #[inline]
 fn read_f32(data: &[u8], at: usize) -> f32 {
@@ -454,46 +610,39 @@ fn read_bits(data: &[u8], bit: usize, bits: u32) -> u32 {
     (word >> (bit & 7)) & ((1u32 << bits) - 1)
 }
 
-/// The three stored components of key `k` (range-expanded), or the raw floats.
+/// Key `k` of a track's segment: the value (rotations as a unit quaternion's x, y, z, w).
 #[inline]
-fn decode_components(desc: &TrackDesc, data: &[u8], k: usize) -> Vec4 {
-    match desc.format {
-        TrackFormat::Constant => Vec4::from_array(desc.min),
-        TrackFormat::Raw => {
-            let width = if desc.kind == TrackKind::Rotation {
-                4
-            } else {
-                3
-            };
-            let base = desc.data_offset as usize + 4 * width * k;
-            let mut v = [0.0f32; 4];
-            for (c, out) in v.iter_mut().enumerate().take(width) {
-                *out = read_f32(data, base + 4 * c);
-            }
-            Vec4::from_array(v)
+pub(crate) fn decode_key(desc: &TrackDesc, keys: &SegKeys, data: &[u8], k: u32) -> Vec4 {
+    let comps = components(desc.kind, keys.bits);
+    if keys.bits == RAW_BITS {
+        let base = keys.keys_at + 4 * comps * k as usize;
+        let mut v = [0.0f32; 4];
+        for (c, out) in v.iter_mut().enumerate().take(comps) {
+            *out = read_f32(data, base + 4 * c);
         }
-        TrackFormat::Quantized => {
-            let bits = desc.bits as u32;
-            let scale = 1.0 / ((1u32 << bits) - 1) as f32;
-            let base = desc.data_offset as usize * 8 + k * 3 * bits as usize;
-            let mut v = [0.0f32; 4];
-            for (c, out) in v.iter_mut().enumerate().take(3) {
-                let q = read_bits(data, base + c * bits as usize, bits);
-                *out = desc.min[c] + desc.extent[c] * (q as f32 * scale);
-            }
-            Vec4::from_array(v)
+        let v = Vec4::from_array(v);
+        return if desc.kind == TrackKind::Rotation {
+            v.normalize()
+        } else {
+            v
+        };
+    }
+    let bits = keys.bits as u32;
+    let scale = 1.0 / ((1u32 << bits) - 1) as f32;
+    let base = keys.keys_at * 8 + k as usize * 3 * bits as usize;
+    let mut v = [0.0f32; 4];
+    for (c, out) in v.iter_mut().enumerate().take(3) {
+        let q = read_bits(data, base + c * bits as usize, bits);
+        let mut x = q as f32 * scale;
+        if let Some(r) = keys.range {
+            x = r[c] as f32 / 255.0 + r[3 + c] as f32 / 255.0 * x;
         }
+        *out = desc.min[c] + desc.extent[c] * x;
     }
-}
-
-/// Key `k` of a rotation track as a unit quaternion.
-#[inline]
-fn decode_rotation(desc: &TrackDesc, data: &[u8], k: usize) -> Quat {
-    let v = decode_components(desc, data, k);
-    if desc.format != TrackFormat::Quantized {
-        return Quat::from_vec4(v).normalize();
+    if desc.kind != TrackKind::Rotation {
+        return Vec4::from_array(v);
     }
-    let (a, b, c) = (v.x, v.y, v.z);
+    let (a, b, c) = (v[0], v[1], v[2]);
     let rebuilt = (1.0 - a * a - b * b - c * c).max(0.0).sqrt();
     let q = match desc.dropped {
         0 => Vec4::new(rebuilt, a, b, c),
@@ -501,70 +650,66 @@ fn decode_rotation(desc: &TrackDesc, data: &[u8], k: usize) -> Quat {
         2 => Vec4::new(a, b, rebuilt, c),
         _ => Vec4::new(a, b, c, rebuilt),
     };
-    Quat::from_vec4(q.normalize())
-}
-
-/// Keys around grid position `pos` for a track: `(k0, k1, alpha)`.
-#[inline]
-fn bracket(desc: &TrackDesc, pos: f32, last: u32) -> (usize, usize, f32) {
-    if desc.key_count <= 1 {
-        return (0, 0, 0.0);
-    }
-    let stride = desc.stride as f32;
-    let k0 = ((pos / stride) as u32).min(desc.key_count - 1);
-    if k0 + 1 >= desc.key_count {
-        return (k0 as usize, k0 as usize, 0.0);
-    }
-    let p0 = (k0 * desc.stride) as f32;
-    let p1 = ((k0 + 1) * desc.stride).min(last) as f32;
-    let alpha = ((pos - p0) / (p1 - p0)).clamp(0.0, 1.0);
-    (k0 as usize, k0 as usize + 1, alpha)
+    q.normalize()
 }
 
 /// A STEP track holds key `k0` until the next key; a position within this share of a grid
 /// interval before a key counts as on it (`time × rate` rounding).
 const STEP_SNAP: f32 = 1e-4;
 
-/// Keys and weight for a track at `pos`: STEP tracks take the earlier key (or the later one
-/// at its own position, to `f32` rounding).
+/// Interpolates two decoded values of a track (lerp, or the raw sampler's slerp: mocap has
+/// keys far apart, where nlerp would leave the raw clip's path by centimetres).
 #[inline]
-fn keys_at(desc: &TrackDesc, pos: f32, last: u32) -> (usize, usize, f32) {
-    let (k0, k1, alpha) = bracket(desc, pos, last);
-    if desc.step {
-        (k0, k1, if alpha >= 1.0 - STEP_SNAP { 1.0 } else { 0.0 })
+pub(crate) fn interpolate(kind: TrackKind, a: Vec4, b: Vec4, alpha: f32) -> Vec4 {
+    if kind == TrackKind::Rotation {
+        Vec4::from(crate::sampling::slerp_shortest(
+            Quat::from_vec4(a),
+            Quat::from_vec4(b),
+            alpha,
+        ))
     } else {
-        (k0, k1, alpha)
+        a + (b - a) * alpha
     }
 }
 
+/// A track's value at segment-local position `offset` of segment `seg` (keys `cur` in
+/// `data`), interpolating towards the next segment's first key (`next` in `next_data`)
+/// after the segment's last key.
 #[inline]
-fn sample_rotation(desc: &TrackDesc, data: &[u8], pos: f32, last: u32) -> Quat {
-    let (k0, k1, alpha) = keys_at(desc, pos, last);
-    if alpha == 1.0 && desc.step {
-        return decode_rotation(desc, data, k1);
+pub(crate) fn sample_segment(
+    desc: &TrackDesc,
+    data: &[u8],
+    cur: &SegKeys,
+    seg: &Segment,
+    next: Option<&SegKeys>,
+    next_data: &[u8],
+    offset: f32,
+) -> Vec4 {
+    let k0 = ((offset / cur.stride as f32) as u32).min(cur.key_count - 1);
+    let p0 = seg.key_offset(k0, cur.stride) as f32;
+    let (p1, in_next) = if k0 + 1 < cur.key_count {
+        (seg.key_offset(k0 + 1, cur.stride) as f32, false)
+    } else if let (false, Some(_)) = (seg.last, next) {
+        (seg.owned as f32, true)
+    } else {
+        return decode_key(desc, cur, data, k0);
+    };
+    let mut alpha = ((offset - p0) / (p1 - p0)).clamp(0.0, 1.0);
+    if desc.step {
+        alpha = if alpha >= 1.0 - STEP_SNAP { 1.0 } else { 0.0 };
     }
-    let a = decode_rotation(desc, data, k0);
+    let second = || match (in_next, next) {
+        (true, Some(n)) => decode_key(desc, n, next_data, 0),
+        _ => decode_key(desc, cur, data, k0 + 1),
+    };
+    if alpha == 1.0 && desc.step {
+        return second();
+    }
+    let a = decode_key(desc, cur, data, k0);
     if alpha == 0.0 {
         return a;
     }
-    let b = decode_rotation(desc, data, k1);
-    // The raw sampler's interpolation (slerp, nlerp below ~1.8°): mocap has keys far apart
-    // (gimbal flips), where nlerp would leave the raw clip's path by centimetres.
-    crate::sampling::slerp_shortest(a, b, alpha)
-}
-
-#[inline]
-fn sample_vec3(desc: &TrackDesc, data: &[u8], pos: f32, last: u32) -> Vec3 {
-    let (k0, k1, alpha) = keys_at(desc, pos, last);
-    if alpha == 1.0 && desc.step {
-        return decode_components(desc, data, k1).truncate();
-    }
-    let a = decode_components(desc, data, k0).truncate();
-    if alpha == 0.0 {
-        return a;
-    }
-    let b = decode_components(desc, data, k1).truncate();
-    a + (b - a) * alpha
+    interpolate(desc.kind, a, second(), alpha)
 }
 
 #[cfg(test)]
@@ -595,24 +740,29 @@ mod unit_tests {
     }
 
     #[test]
-    fn bracket_handles_a_short_last_interval() {
-        let desc = TrackDesc {
-            kind: TrackKind::Translation,
-            format: TrackFormat::Quantized,
-            bits: 8,
-            dropped: 0,
-            step: false,
-            joint: 0,
-            stride: 4,
-            key_count: 4, // samples 0, 4, 8, 9 of 10
-            data_offset: 0,
-            min: [0.0; 4],
-            extent: [0.0; 3],
-        };
-        assert_eq!(bracket(&desc, 0.0, 9), (0, 1, 0.0));
-        assert_eq!(bracket(&desc, 6.0, 9), (1, 2, 0.5));
-        assert_eq!(bracket(&desc, 8.5, 9), (2, 3, 0.5));
-        assert_eq!(bracket(&desc, 9.0, 9), (2, 3, 1.0));
-        assert_eq!(bracket(&desc, 20.0, 9), (3, 3, 0.0));
+    fn segments_own_their_samples_and_the_last_one_the_final_sample() {
+        // 10 samples in segments of 4: [0, 4), [4, 8), [8, 9] (the final sample 9 included).
+        let segs: Vec<Segment> = (0..3).map(|s| Segment::new(s, 4, 3, 10)).collect();
+        assert_eq!(
+            segs[0],
+            Segment {
+                start: 0,
+                owned: 4,
+                last: false
+            }
+        );
+        assert_eq!(
+            segs[2],
+            Segment {
+                start: 8,
+                owned: 2,
+                last: true
+            }
+        );
+        assert_eq!(segs[0].keys(4), 1);
+        assert_eq!(segs[0].keys(3), 2); // offsets 0, 3
+        assert_eq!(segs[2].keys(4), 2); // offsets 0 and the final 1
+        assert_eq!(segs[2].key_offset(1, 4), 1);
+        assert_eq!(Segment::new(0, 4, 1, 1).keys(1), 1);
     }
 }

@@ -3,6 +3,7 @@
 use super::*;
 use crate::clip::{Clip, Interpolation, MorphWeightsTrack, RotationTrack, Vec3Track};
 use crate::skeleton::{JointDef, Skeleton};
+use glam::Vec3;
 use proptest::prelude::*;
 
 /// A 4-joint chain (metres), 2 s at 30 Hz: a swinging chain, a moving root, one static joint,
