@@ -324,6 +324,9 @@ pub(crate) fn check_envelope(bytes: &[u8]) -> Result<BufferVersion, FormatError>
             supported: VERSION,
         });
     };
+    if bytes[6] != 0 || bytes[7] != 0 {
+        return Err(invalid("header", "reserved bytes 6–7 are not zero"));
+    }
     let total = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize;
     if total != bytes.len() {
         return Err(FormatError::Length {
