@@ -28,19 +28,22 @@
 //!
 //! Segment `s` owns samples `[s·G, (s+1)·G)`; the last one also owns the final sample
 //! `N − 1`. In it, every segmented track (in table order) has: a header byte (bits per
-//! component: 1–24, or 32 for raw `f32` keys; bit 7: a sub-range follows), a key stride
+//! component: 1–24, or 32 for raw `f32` keys, in bits 0–5; bit 6: adaptive component bits;
+//! bit 7: a sub-range follows), a key stride
 //! byte (1–G), the sub-range if flagged (min x, y, z and extent x, y, z in 1/255ths of the
 //! track's range), then its keys, byte-aligned: every stride-th owned sample (and the final
 //! sample in the last segment), 3 components per key (4 for a raw rotation) bit-packed
-//! LSB first. After the last key of a segment a track interpolates towards the first key of
+//! LSB first. With adaptive bits, the header's count is the widest component's and each
+//! other component has one bit less per halving of its extent (the sub-range's 1/255ths, or
+//! the track's extent), down to 0 bits (the middle of its range). After the last key of a segment a track interpolates towards the first key of
 //! the next segment, so a sample reads at most two segments: constant time, no search.
 //! A quantized component decodes as `min + extent × (r_min + r_extent × q / (2^bits − 1))`
 //! (without a sub-range: `min + extent × q / (2^bits − 1)`); a rotation rebuilds its
 //! dropped component as `sqrt(1 − x² − y² − z²)`.
 
 use super::{
-    key_bytes, legacy, CompressedClip, Segment, TrackDesc, TrackFormat, TrackKind, WeightTrackDesc,
-    RANGE_FLAG, RAW_BITS,
+    component_bits, key_bytes, legacy, CompressedClip, Segment, TrackDesc, TrackFormat, TrackKind,
+    WeightTrackDesc, ADAPTIVE_FLAG, BITS_MASK, RANGE_FLAG, RAW_BITS,
 };
 
 /// Magic bytes at the start of every compressed clip.
@@ -589,13 +592,17 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
                 return Err(invalid(what(), "header runs past the data block"));
             }
             let (flags, stride) = (data[cur], data[cur + 1] as u32);
-            let bits = flags & !RANGE_FLAG;
+            let bits = flags & BITS_MASK;
             let has_range = flags & RANGE_FLAG != 0;
+            let adaptive = flags & ADAPTIVE_FLAG != 0;
             if !((1..=super::encode::MAX_BITS).contains(&bits) || bits == RAW_BITS) {
                 return Err(invalid(what(), format!("{bits} bits per component")));
             }
-            if bits == RAW_BITS && has_range {
-                return Err(invalid(what(), "raw keys with a sub-range"));
+            if bits == RAW_BITS && (has_range || adaptive) {
+                return Err(invalid(
+                    what(),
+                    "raw keys with a sub-range or adaptive bits",
+                ));
             }
             if stride == 0 || stride > segment_samples {
                 return Err(invalid(what(), format!("stride {stride}")));
@@ -612,7 +619,12 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
                 cur += 6;
             }
             let keys = seg.keys(stride);
-            let len = key_bytes(t.kind, bits, keys);
+            let range = has_range.then(|| {
+                let mut r = [0u8; 6];
+                r.copy_from_slice(&data[cur - 6..cur]);
+                r
+            });
+            let len = key_bytes(t.kind, bits, component_bits(t, bits, range, adaptive), keys);
             if cur + len > keys_end {
                 return Err(invalid(what(), "keys run past the data block"));
             }

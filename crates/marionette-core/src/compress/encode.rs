@@ -2,9 +2,9 @@
 
 use super::buffer::{self, BitWriter, Parts, DATA_PADDING};
 use super::{
-    components, sample_segment, CompressError, CompressedClip, CompressionSettings,
+    component_bits, components, sample_segment, CompressError, CompressedClip, CompressionSettings,
     DecompressionJob, SegKeys, Segment, TrackDesc, TrackFormat, TrackKind, WeightTrackDesc,
-    RANGE_FLAG, RAW_BITS,
+    ADAPTIVE_FLAG, RANGE_FLAG, RAW_BITS,
 };
 use crate::clip::{Clip, Interpolation};
 use crate::local_to_model::local_to_model;
@@ -708,11 +708,19 @@ impl TrackInput {
     }
 
     /// Keys of segment `seg` at `stride` and `bits` (with a sub-range or not).
-    fn encode_segment(&self, seg: &Segment, stride: u32, bits: u8, with_range: bool) -> SegChoice {
+    fn encode_segment(
+        &self,
+        seg: &Segment,
+        stride: u32,
+        bits: u8,
+        with_range: bool,
+        adaptive: bool,
+    ) -> SegChoice {
         let key_count = seg.keys(stride);
         let positions = (0..key_count).map(|k| (seg.start + seg.key_offset(k, stride)) as usize);
         let mut bytes;
         let mut range = None;
+        let mut comp_bits = [bits; 3];
         if bits == RAW_BITS {
             bytes = Vec::new();
             let width = components(self.kind, bits);
@@ -738,10 +746,15 @@ impl TrackInput {
                 }
                 range = Some(r);
             }
-            let levels = ((1u32 << bits) - 1) as f32;
+            comp_bits = component_bits(&self.desc, bits, range, adaptive);
             let mut w = BitWriter::default();
             for k in &keys {
                 for c in 0..3 {
+                    let b = comp_bits[c] as u32;
+                    if b == 0 {
+                        continue;
+                    }
+                    let levels = ((1u32 << b) - 1) as f32;
                     // `hi` holds the sub-range's extent (or 1 without one).
                     let x = if range.is_some() {
                         if hi[c] > 0.0 {
@@ -753,7 +766,7 @@ impl TrackInput {
                         k[c]
                     };
                     let q = (x * levels).round().clamp(0.0, levels) as u32;
-                    w.put(q, bits as u32);
+                    w.put(q, b);
                 }
             }
             bytes = w.finish();
@@ -763,6 +776,8 @@ impl TrackInput {
         SegChoice {
             keys: SegKeys {
                 bits,
+                comp_bits,
+                adaptive: adaptive && bits != RAW_BITS,
                 stride,
                 range,
                 key_count,
@@ -843,9 +858,11 @@ impl TrackInput {
         let mut misses = 0;
         for stride in 1..=top {
             let mut any = false;
-            for with_range in [false, true] {
+            for (with_range, adaptive) in
+                [(false, false), (true, false), (false, true), (true, true)]
+            {
                 let try_bits = |bits: u8| {
-                    let c = self.encode_segment(&seg, stride, bits, with_range);
+                    let c = self.encode_segment(&seg, stride, bits, with_range, adaptive);
                     let ok = self.segment_error(&seg, &c, next, budget) <= budget;
                     (ok, c)
                 };
@@ -875,7 +892,7 @@ impl TrackInput {
                 break;
             }
         }
-        best.unwrap_or_else(|| self.encode_segment(&seg, 1, RAW_BITS, false))
+        best.unwrap_or_else(|| self.encode_segment(&seg, 1, RAW_BITS, false, false))
     }
 
     /// The cheapest encoding whose contribution stays within each segment's budget.
@@ -901,7 +918,7 @@ impl TrackInput {
     fn raw(&self, layout: &Layout) -> Choice {
         Choice::Segments(
             (0..layout.segments)
-                .map(|s| self.encode_segment(&layout.segment(s), 1, RAW_BITS, false))
+                .map(|s| self.encode_segment(&layout.segment(s), 1, RAW_BITS, false, false))
                 .collect(),
         )
     }
@@ -1571,7 +1588,7 @@ fn assemble(
                     RANGE_FLAG
                 } else {
                     0
-                };
+                } | if k.keys.adaptive { ADAPTIVE_FLAG } else { 0 };
                 data.push(k.keys.bits | flag);
                 data.push(k.keys.stride as u8);
                 if let Some(r) = k.keys.range {

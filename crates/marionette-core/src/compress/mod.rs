@@ -387,10 +387,10 @@ impl CompressedClip {
             let value = if desc.format == TrackFormat::Constant {
                 Vec4::from_array(desc.min)
             } else {
-                let cur = SegKeys::parse(desc.kind, data, a, &here);
+                let cur = SegKeys::parse(desc, data, a, &here);
                 a = cur.end;
                 let following = next.as_ref().map(|n| {
-                    let k = SegKeys::parse(desc.kind, data, b, n);
+                    let k = SegKeys::parse(desc, data, b, n);
                     b = k.end;
                     k
                 });
@@ -491,6 +491,11 @@ impl DecompressionJob<'_> {
 pub(crate) const RAW_BITS: u8 = 32;
 /// Flag in a segment header's first byte: a sub-range (6 bytes) follows the header.
 pub(crate) const RANGE_FLAG: u8 = 0x80;
+/// Flag in a segment header's first byte: the bit count is the widest component's; the
+/// others have fewer bits, one less per halving of their extent (see [`component_bits`]).
+pub(crate) const ADAPTIVE_FLAG: u8 = 0x40;
+/// The bit count in a segment header's first byte.
+pub(crate) const BITS_MASK: u8 = 0x3F;
 
 /// Which samples a segment owns: `[start, start + owned)`; the last one also owns the final
 /// sample (its `owned` counts it).
@@ -535,7 +540,11 @@ impl Segment {
 /// One track's keys in one segment, as laid out in the data block.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct SegKeys {
+    /// Bits of the widest component (1–24), or [`RAW_BITS`].
     pub bits: u8,
+    /// Bits of each stored component (quantized keys; 0 = the middle of its range).
+    pub comp_bits: [u8; 3],
+    pub adaptive: bool,
     pub stride: u32,
     /// Sub-range in 1/255ths of the track range: min x, y, z, extent x, y, z (or none).
     pub range: Option<[u8; 6]>,
@@ -556,23 +565,63 @@ pub(crate) fn components(kind: TrackKind, bits: u8) -> usize {
     }
 }
 
-/// Bytes of `keys` keys at `bits` per component.
+/// Bits of each component: `bits` for all, or (adaptive) `bits` for the widest and one less
+/// for every halving of a component's extent against the widest — the sub-range's extents
+/// where there is one, else the track's. The same quantization step for every component.
 #[inline]
-pub(crate) fn key_bytes(kind: TrackKind, bits: u8, keys: u32) -> usize {
-    let comps = components(kind, bits);
+pub(crate) fn component_bits(
+    desc: &TrackDesc,
+    bits: u8,
+    range: Option<[u8; 6]>,
+    adaptive: bool,
+) -> [u8; 3] {
+    if !adaptive || bits == RAW_BITS {
+        return [bits; 3];
+    }
+    let shifts: [u32; 3] = match range {
+        Some(r) => {
+            let e = [r[3], r[4], r[5]].map(u32::from);
+            let widest = e[0].max(e[1]).max(e[2]);
+            e.map(|x| widest.checked_div(x).map_or(32, |q| q.max(1).ilog2()))
+        }
+        None => {
+            let e = desc.extent;
+            let widest = e[0].max(e[1]).max(e[2]);
+            e.map(|x| {
+                if x <= 0.0 {
+                    return 32;
+                }
+                // Doubling is exact in f32: the same shift on every machine.
+                let (mut k, mut y) = (0u32, x * 2.0);
+                while k < 32 && y <= widest {
+                    k += 1;
+                    y *= 2.0;
+                }
+                k
+            })
+        }
+    };
+    shifts.map(|sh| bits.saturating_sub(sh.min(255) as u8))
+}
+
+/// Bytes of `keys` keys with `comp_bits` (or raw).
+#[inline]
+pub(crate) fn key_bytes(kind: TrackKind, bits: u8, comp_bits: [u8; 3], keys: u32) -> usize {
     if bits == RAW_BITS {
-        keys as usize * comps * 4
+        keys as usize * components(kind, bits) * 4
     } else {
-        (keys as usize * comps * bits as usize).div_ceil(8)
+        let per_key: usize = comp_bits.iter().map(|&b| b as usize).sum();
+        (keys as usize * per_key).div_ceil(8)
     }
 }
 
 impl SegKeys {
     /// Reads the header at `at` (validated when the buffer was read).
     #[inline]
-    pub(crate) fn parse(kind: TrackKind, data: &[u8], at: usize, seg: &Segment) -> SegKeys {
+    pub(crate) fn parse(desc: &TrackDesc, data: &[u8], at: usize, seg: &Segment) -> SegKeys {
         let flags = data[at];
-        let bits = flags & !RANGE_FLAG;
+        let bits = flags & BITS_MASK;
+        let adaptive = flags & ADAPTIVE_FLAG != 0;
         let stride = data[at + 1] as u32;
         let (range, keys_at) = if flags & RANGE_FLAG != 0 {
             let mut r = [0u8; 6];
@@ -582,13 +631,16 @@ impl SegKeys {
             (None, at + 2)
         };
         let key_count = seg.keys(stride);
+        let comp_bits = component_bits(desc, bits, range, adaptive);
         SegKeys {
             bits,
+            comp_bits,
+            adaptive,
             stride,
             range,
             key_count,
             keys_at,
-            end: keys_at + key_bytes(kind, bits, key_count),
+            end: keys_at + key_bytes(desc.kind, bits, comp_bits, key_count),
         }
     }
 }
@@ -627,13 +679,18 @@ pub(crate) fn decode_key(desc: &TrackDesc, keys: &SegKeys, data: &[u8], k: u32) 
             v
         };
     }
-    let bits = keys.bits as u32;
-    let scale = 1.0 / ((1u32 << bits) - 1) as f32;
-    let base = keys.keys_at * 8 + k as usize * 3 * bits as usize;
+    let cb = keys.comp_bits;
+    let per_key = cb[0] as usize + cb[1] as usize + cb[2] as usize;
+    let mut bit = keys.keys_at * 8 + k as usize * per_key;
     let mut v = [0.0f32; 4];
     for (c, out) in v.iter_mut().enumerate().take(3) {
-        let q = read_bits(data, base + c * bits as usize, bits);
-        let mut x = q as f32 * scale;
+        let b = cb[c] as u32;
+        let mut x = if b == 0 {
+            0.5
+        } else {
+            read_bits(data, bit, b) as f32 * (1.0 / ((1u32 << b) - 1) as f32)
+        };
+        bit += b as usize;
         if let Some(r) = keys.range {
             x = r[c] as f32 / 255.0 + r[3 + c] as f32 / 255.0 * x;
         }
