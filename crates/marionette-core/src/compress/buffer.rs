@@ -27,15 +27,17 @@
 //! | … | D | data block |
 //!
 //! Segment `s` owns samples `[s·G, (s+1)·G)`; the last one also owns the final sample
-//! `N − 1`. In it, every segmented track (in table order) has: a header byte (bits per
-//! component: 1–24, or 32 for raw `f32` keys, in bits 0–5; bit 6: adaptive component bits;
-//! bit 7: a sub-range follows), a key stride
-//! byte (1–G), the sub-range if flagged (min x, y, z and extent x, y, z in 1/255ths of the
-//! track's range), then its keys, byte-aligned: every stride-th owned sample (and the final
-//! sample in the last segment), 3 components per key (4 for a raw rotation) bit-packed
-//! LSB first. With adaptive bits, the header's count is the widest component's and each
-//! other component has one bit less per halving of its extent (the sub-range's 1/255ths, or
-//! the track's extent), down to 0 bits (the middle of its range). After the last key of a segment a track interpolates towards the first key of
+//! `N − 1`. In it, every segmented track (in table order) has: a header byte (bits 0–4: bits
+//! per component, 1–24, or 31 for raw `f32` keys; bit 5: a stride byte follows, else the key
+//! stride is 1; bit 6: adaptive component bits; bit 7: a sub-range follows), the key stride
+//! byte if flagged (2–G), the sub-range if flagged (min x, y, z and extent x, y, z in
+//! 1/255ths of the track's range), then its keys, byte-aligned: every stride-th owned sample
+//! (and the final sample in the last segment), 3 components per key (4 for a raw rotation)
+//! bit-packed LSB first. With adaptive bits, the header's count is the widest component's
+//! and each other component has one bit less per halving of its extent against the widest
+//! (the track's extent, times the sub-range's share of it where there is one), down to 0
+//! bits (the middle of its range). After the last key of a segment a track interpolates
+//! towards the first key of
 //! the next segment, so a sample reads at most two segments: constant time, no search.
 //! A quantized component decodes as `min + extent × (r_min + r_extent × q / (2^bits − 1))`
 //! (without a sub-range: `min + extent × q / (2^bits − 1)`); a rotation rebuilds its
@@ -43,7 +45,7 @@
 
 use super::{
     component_bits, key_bytes, legacy, CompressedClip, Segment, TrackDesc, TrackFormat, TrackKind,
-    WeightTrackDesc, ADAPTIVE_FLAG, BITS_MASK, RANGE_FLAG, RAW_BITS,
+    WeightTrackDesc, ADAPTIVE_FLAG, BITS_MASK, RANGE_FLAG, RAW_BITS, STRIDE_FLAG,
 };
 
 /// Magic bytes at the start of every compressed clip.
@@ -588,10 +590,24 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
                 continue;
             }
             let what = || format!("segment {s}, track {i}");
-            if cur + 2 > keys_end {
-                return Err(invalid(what(), "header runs past the data block"));
-            }
-            let (flags, stride) = (data[cur], data[cur + 1] as u32);
+            let flags = *data
+                .get(cur)
+                .filter(|_| cur < keys_end)
+                .ok_or_else(|| invalid(what(), "header runs past the data block"))?;
+            cur += 1;
+            let stride = if flags & STRIDE_FLAG != 0 {
+                if cur >= keys_end {
+                    return Err(invalid(what(), "stride runs past the data block"));
+                }
+                cur += 1;
+                let stride = data[cur - 1] as u32;
+                if stride == 1 {
+                    return Err(invalid(what(), "stride 1 stored"));
+                }
+                stride
+            } else {
+                1
+            };
             let bits = flags & BITS_MASK;
             let has_range = flags & RANGE_FLAG != 0;
             let adaptive = flags & ADAPTIVE_FLAG != 0;
@@ -607,7 +623,6 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
             if stride == 0 || stride > segment_samples {
                 return Err(invalid(what(), format!("stride {stride}")));
             }
-            cur += 2;
             if has_range {
                 if cur + 6 > keys_end {
                     return Err(invalid(what(), "sub-range runs past the data block"));

@@ -2,9 +2,9 @@
 
 use super::buffer::{self, BitWriter, Parts, DATA_PADDING};
 use super::{
-    component_bits, components, sample_segment, CompressError, CompressedClip, CompressionSettings,
-    DecompressionJob, SegKeys, Segment, TrackDesc, TrackFormat, TrackKind, WeightTrackDesc,
-    ADAPTIVE_FLAG, RANGE_FLAG, RAW_BITS,
+    component_bits, components, put_segment_header, sample_segment, CompressError, CompressedClip,
+    CompressionSettings, DecompressionJob, SegKeys, Segment, TrackDesc, TrackFormat, TrackKind,
+    WeightTrackDesc, RAW_BITS,
 };
 use crate::clip::{Clip, Interpolation};
 use crate::local_to_model::local_to_model;
@@ -556,7 +556,8 @@ struct SegChoice {
 impl SegChoice {
     /// Stored size, bits (header, sub-range, keys).
     fn bits(&self) -> usize {
-        let header = if self.keys.range.is_some() { 8 } else { 2 };
+        let header =
+            1 + usize::from(self.keys.stride != 1) + if self.keys.range.is_some() { 6 } else { 0 };
         (header + self.bytes.len() - DATA_PADDING) * 8
     }
 }
@@ -1330,7 +1331,8 @@ pub fn compress(
         let Some((ti, c)) = pick else {
             break;
         };
-        let tighten = |b: f32| (b * 0.5).min(c * 0.5).max(f32::MIN_POSITIVE);
+        let tf = 0.5;
+        let tighten = |b: f32| (b * tf).min(c * tf).max(f32::MIN_POSITIVE);
         match &mut choices[ti] {
             Choice::Segments(segs) => {
                 // The segment the time reads, and the next one when the time lies after
@@ -1584,16 +1586,13 @@ fn assemble(
         for c in choices {
             if let Choice::Segments(segs) = c {
                 let k = &segs[s];
-                let flag = if k.keys.range.is_some() {
-                    RANGE_FLAG
-                } else {
-                    0
-                } | if k.keys.adaptive { ADAPTIVE_FLAG } else { 0 };
-                data.push(k.keys.bits | flag);
-                data.push(k.keys.stride as u8);
-                if let Some(r) = k.keys.range {
-                    data.extend_from_slice(&r);
-                }
+                put_segment_header(
+                    &mut data,
+                    k.keys.bits,
+                    k.keys.stride,
+                    k.keys.range,
+                    k.keys.adaptive,
+                );
                 data.extend_from_slice(&k.bytes[..k.bytes.len() - DATA_PADDING]);
             }
         }

@@ -12,7 +12,9 @@ use super::buffer::{
     check_common, check_weights, invalid, keys_for_stride, segment_count, write_bytes, BitWriter,
     Common, FormatError, Parts, Reader, DATA_PADDING, MAX_SEGMENT_SAMPLES, STEP_FLAG,
 };
-use super::{Segment, TrackDesc, TrackFormat, TrackKind, WeightTrackDesc, RAW_BITS};
+use super::{
+    put_segment_header, Segment, TrackDesc, TrackFormat, TrackKind, WeightTrackDesc, RAW_BITS,
+};
 use glam::Vec4;
 
 const HEADER: usize = 48;
@@ -230,8 +232,7 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Vec<u8>, FormatError> {
             let first = seg.start / t.stride;
             let keys = seg.keys(t.stride);
             if t.format == 1 {
-                data.push(t.bits);
-                data.push(t.stride as u8);
+                put_segment_header(&mut data, t.bits, t.stride, None, false);
                 let per_key = 3 * t.bits as usize;
                 let mut w = BitWriter::default();
                 for k in first..first + keys {
@@ -243,8 +244,7 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Vec<u8>, FormatError> {
                 }
                 data.extend_from_slice(&w.finish());
             } else {
-                data.push(RAW_BITS);
-                data.push(t.stride as u8);
+                put_segment_header(&mut data, RAW_BITS, t.stride, None, false);
                 let width = if t.desc.kind == TrackKind::Rotation {
                     16
                 } else {

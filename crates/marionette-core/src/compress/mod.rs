@@ -488,14 +488,43 @@ impl DecompressionJob<'_> {
 // Segments and key decoding, shared by the decompressor and the compressor.
 
 /// Bits-per-component value that marks raw `f32` keys in a segment header.
-pub(crate) const RAW_BITS: u8 = 32;
+pub(crate) const RAW_BITS: u8 = 31;
 /// Flag in a segment header's first byte: a sub-range (6 bytes) follows the header.
 pub(crate) const RANGE_FLAG: u8 = 0x80;
 /// Flag in a segment header's first byte: the bit count is the widest component's; the
 /// others have fewer bits, one less per halving of their extent (see [`component_bits`]).
 pub(crate) const ADAPTIVE_FLAG: u8 = 0x40;
+/// Flag in a segment header's first byte: a stride byte follows (else the stride is 1).
+pub(crate) const STRIDE_FLAG: u8 = 0x20;
 /// The bit count in a segment header's first byte.
-pub(crate) const BITS_MASK: u8 = 0x3F;
+pub(crate) const BITS_MASK: u8 = 0x1F;
+
+/// Appends a segment header: flags and bit count, the stride if not 1, the sub-range.
+pub(crate) fn put_segment_header(
+    out: &mut Vec<u8>,
+    bits: u8,
+    stride: u32,
+    range: Option<[u8; 6]>,
+    adaptive: bool,
+) {
+    let mut flags = bits;
+    if stride != 1 {
+        flags |= STRIDE_FLAG;
+    }
+    if adaptive {
+        flags |= ADAPTIVE_FLAG;
+    }
+    if range.is_some() {
+        flags |= RANGE_FLAG;
+    }
+    out.push(flags);
+    if stride != 1 {
+        out.push(stride as u8);
+    }
+    if let Some(r) = range {
+        out.extend_from_slice(&r);
+    }
+}
 
 /// Which samples a segment owns: `[start, start + owned)`; the last one also owns the final
 /// sample (its `owned` counts it).
@@ -566,8 +595,9 @@ pub(crate) fn components(kind: TrackKind, bits: u8) -> usize {
 }
 
 /// Bits of each component: `bits` for all, or (adaptive) `bits` for the widest and one less
-/// for every halving of a component's extent against the widest — the sub-range's extents
-/// where there is one, else the track's. The same quantization step for every component.
+/// for every halving of a component's extent against the widest — the track's extent, times
+/// the sub-range's share of it where there is one. About the same quantization step for
+/// every component.
 #[inline]
 pub(crate) fn component_bits(
     desc: &TrackDesc,
@@ -578,29 +608,25 @@ pub(crate) fn component_bits(
     if !adaptive || bits == RAW_BITS {
         return [bits; 3];
     }
-    let shifts: [u32; 3] = match range {
-        Some(r) => {
-            let e = [r[3], r[4], r[5]].map(u32::from);
-            let widest = e[0].max(e[1]).max(e[2]);
-            e.map(|x| widest.checked_div(x).map_or(32, |q| q.max(1).ilog2()))
-        }
-        None => {
-            let e = desc.extent;
-            let widest = e[0].max(e[1]).max(e[2]);
-            e.map(|x| {
-                if x <= 0.0 {
-                    return 32;
-                }
-                // Doubling is exact in f32: the same shift on every machine.
-                let (mut k, mut y) = (0u32, x * 2.0);
-                while k < 32 && y <= widest {
-                    k += 1;
-                    y *= 2.0;
-                }
-                k
-            })
-        }
+    // Each component's extent in the track's units: the sub-range's share of the track's
+    // extent where there is one.
+    let e = match range {
+        Some(r) => [0, 1, 2].map(|c| desc.extent[c] * (r[3 + c] as f32 / 255.0)),
+        None => desc.extent,
     };
+    let widest = e[0].max(e[1]).max(e[2]);
+    let shifts = e.map(|x| {
+        if x <= 0.0 {
+            return 32;
+        }
+        // Doubling is exact in f32: the same shift on every machine.
+        let (mut k, mut y) = (0u32, x * 2.0);
+        while k < 32 && y <= widest {
+            k += 1;
+            y *= 2.0;
+        }
+        k
+    });
     shifts.map(|sh| bits.saturating_sub(sh.min(255) as u8))
 }
 
@@ -622,13 +648,19 @@ impl SegKeys {
         let flags = data[at];
         let bits = flags & BITS_MASK;
         let adaptive = flags & ADAPTIVE_FLAG != 0;
-        let stride = data[at + 1] as u32;
+        let mut at = at + 1;
+        let stride = if flags & STRIDE_FLAG != 0 {
+            at += 1;
+            data[at - 1] as u32
+        } else {
+            1
+        };
         let (range, keys_at) = if flags & RANGE_FLAG != 0 {
             let mut r = [0u8; 6];
-            r.copy_from_slice(&data[at + 2..at + 8]);
-            (Some(r), at + 8)
+            r.copy_from_slice(&data[at..at + 6]);
+            (Some(r), at + 6)
         } else {
-            (None, at + 2)
+            (None, at)
         };
         let key_count = seg.keys(stride);
         let comp_bits = component_bits(desc, bits, range, adaptive);
