@@ -21,7 +21,7 @@
 //! | 48 | 4 | samples per segment `G` (1–255) |
 //! | 52 | 4 | segment count `S` = max(1, ceil((N − 1) / G)) |
 //! | 56 | L, padded to 4 | name |
-//! | … | 36 × T | joint tracks: kind u8, format u8 (0 constant, 1 segmented), flags u8 (bits 0–1: dropped rotation component; bit 7: STEP, hold each key until the next), reserved u8, joint u32, min 4×f32 (a constant's value; else the track's range minimum per stored component), extent 3×f32 |
+//! | … | 36 or 52 × T | joint tracks: kind u8, format u8 (0 constant, 1 segmented), flags u8 (bits 0–1: dropped rotation component; bit 2: a basis follows; bit 7: STEP, hold each key until the next), reserved u8, joint u32, min 4×f32 (a constant's value; else the track's range minimum per stored component, in the basis), extent 3×f32, basis 4×f32 if flagged (a unit quaternion `B`: the stored components are `B · (min + extent ⊙ x)`) |
 //! | … | 12 × W | weight tracks: slot u32, width u32, data offset u32 (raw f32 at every sample) |
 //! | … | 4 × S | byte offset of each segment in the data block |
 //! | … | D | data block |
@@ -42,6 +42,8 @@
 //! A quantized component decodes as `min + extent × (r_min + r_extent × q / (2^bits − 1))`
 //! (without a sub-range: `min + extent × q / (2^bits − 1)`); a rotation rebuilds its
 //! dropped component as `sqrt(1 − x² − y² − z²)`.
+
+use glam::Quat;
 
 use super::{
     component_bits, key_bytes, legacy, CompressedClip, Segment, TrackDesc, TrackFormat, TrackKind,
@@ -85,6 +87,8 @@ impl BufferVersion {
 
 /// Bit of the track entry's flags byte that marks a STEP track.
 pub(crate) const STEP_FLAG: u8 = 0x80;
+/// Bit of the track entry's flags byte (version 3): a basis (4 × f32) follows the extent.
+const BASIS_FLAG: u8 = 0x04;
 pub(crate) const HEADER: usize = 56;
 const TRACK_ENTRY: usize = 36;
 pub(crate) const WEIGHT_ENTRY: usize = 12;
@@ -225,7 +229,9 @@ pub(crate) fn write_bytes(parts: &Parts) -> Vec<u8> {
         out.push(0);
     }
     for t in parts.tracks {
-        let flags = t.dropped | if t.step { STEP_FLAG } else { 0 };
+        let rotated = t.basis != Quat::IDENTITY;
+        let flags =
+            t.dropped | if t.step { STEP_FLAG } else { 0 } | if rotated { BASIS_FLAG } else { 0 };
         out.extend_from_slice(&[t.kind as u8, t.format as u8, flags, 0]);
         put_u32(&mut out, t.joint);
         for v in t.min {
@@ -233,6 +239,11 @@ pub(crate) fn write_bytes(parts: &Parts) -> Vec<u8> {
         }
         for v in t.extent {
             put_f32(&mut out, v);
+        }
+        if rotated {
+            for v in t.basis.to_array() {
+                put_f32(&mut out, v);
+            }
         }
     }
     for w in parts.weights {
@@ -506,7 +517,7 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
             1 => TrackFormat::Segmented,
             f => return Err(invalid(what(), format!("format {f}"))),
         };
-        if reserved != 0 || flags & !(STEP_FLAG | 3) != 0 {
+        if reserved != 0 || flags & !(STEP_FLAG | BASIS_FLAG | 3) != 0 {
             return Err(invalid(what(), "reserved bits set"));
         }
         let joint = r.u32("track table")?;
@@ -517,6 +528,19 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
         let mut extent = [0.0f32; 3];
         for v in &mut extent {
             *v = r.f32("track table")?;
+        }
+        let mut basis = Quat::IDENTITY;
+        if flags & BASIS_FLAG != 0 {
+            let mut q = [0.0f32; 4];
+            for v in &mut q {
+                *v = r.f32("track table")?;
+            }
+            basis = Quat::from_array(q);
+            if !(basis.is_finite() && (basis.length() - 1.0).abs() <= 1e-3)
+                || format == TrackFormat::Constant
+            {
+                return Err(invalid(what(), "basis is not a unit quaternion"));
+            }
         }
         if joint >= joint_count {
             return Err(invalid(
@@ -538,6 +562,7 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
             joint,
             min,
             extent,
+            basis,
         });
     }
     let weight_table = weight_count.checked_mul(WEIGHT_ENTRY);

@@ -543,6 +543,8 @@ struct TrackInput {
     reach: f32,
     /// The track's table row when stored in segments (its range over every sample).
     desc: TrackDesc,
+    /// The inverse of the row's basis: stored components to range coordinates.
+    inverse: Quat,
 }
 
 /// One track's keys in one segment, as the encoder holds them.
@@ -597,6 +599,73 @@ impl Layout {
     }
 }
 
+/// The principal axes of a point set (eigenvectors of its covariance, cyclic Jacobi), as
+/// the rotation whose columns they are; identity for fewer than two points.
+fn principal_axes(points: &[Vec3]) -> Quat {
+    if points.len() < 2 {
+        return Quat::IDENTITY;
+    }
+    let n = points.len() as f64;
+    let mean = points.iter().fold([0.0f64; 3], |m, p| {
+        [m[0] + p.x as f64, m[1] + p.y as f64, m[2] + p.z as f64]
+    });
+    let mean = mean.map(|m| m / n);
+    let mut a = [[0.0f64; 3]; 3];
+    for p in points {
+        let d = [
+            p.x as f64 - mean[0],
+            p.y as f64 - mean[1],
+            p.z as f64 - mean[2],
+        ];
+        for r in 0..3 {
+            for c in 0..3 {
+                a[r][c] += d[r] * d[c] / n;
+            }
+        }
+    }
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0f64]];
+    for _sweep in 0..32 {
+        let off = a[0][1].abs() + a[0][2].abs() + a[1][2].abs();
+        if off <= 1e-30 {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q].abs() <= 1e-300 {
+                continue;
+            }
+            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            for row in &mut a {
+                let (akp, akq) = (row[p], row[q]);
+                row[p] = c * akp - s * akq;
+                row[q] = s * akp + c * akq;
+            }
+            let (row_p, row_q) = (a[p], a[q]);
+            a[p] = [0, 1, 2].map(|k| c * row_p[k] - s * row_q[k]);
+            a[q] = [0, 1, 2].map(|k| s * row_p[k] + c * row_q[k]);
+            for row in &mut v {
+                let (vp, vq) = (row[p], row[q]);
+                row[p] = c * vp - s * vq;
+                row[q] = s * vp + c * vq;
+            }
+        }
+    }
+    let col = |k: usize| Vec3::new(v[0][k] as f32, v[1][k] as f32, v[2][k] as f32);
+    let (x, y) = (col(0).normalize_or(Vec3::X), col(1).normalize_or(Vec3::Y));
+    // A right-handed orthonormal frame from the first two axes.
+    let z = x.cross(y).normalize_or(Vec3::Z);
+    let y = z.cross(x);
+    let q = Quat::from_mat3(&glam::Mat3::from_cols(x, y, z)).normalize();
+    if q.is_finite() {
+        q
+    } else {
+        Quat::IDENTITY
+    }
+}
+
 fn quat_angle(a: Quat, b: Quat) -> f32 {
     let b = if a.dot(b) < 0.0 { -b } else { b };
     2.0 * (Vec4::from(a) - Vec4::from(b))
@@ -628,19 +697,26 @@ impl TrackInput {
                 joint,
                 min: [0.0; 4],
                 extent: [0.0; 3],
+                basis: Quat::IDENTITY,
             },
+            inverse: Quat::IDENTITY,
         };
-        let mut min = [f32::INFINITY; 3];
-        let mut max = [f32::NEG_INFINITY; 3];
-        for &v in &t.values {
-            let c = t.stored(v);
-            for i in 0..3 {
-                min[i] = min[i].min(c[i]);
-                max[i] = max[i].max(c[i]);
-            }
+        let stored: Vec<Vec3> = t
+            .values
+            .iter()
+            .map(|&v| Vec3::from_array(t.stored(v)))
+            .collect();
+        t.desc.basis = principal_axes(&stored);
+        t.inverse = t.desc.basis.inverse();
+        let mut min = Vec3::INFINITY;
+        let mut max = Vec3::NEG_INFINITY;
+        for &c in &stored {
+            let u = t.inverse * c;
+            min = min.min(u);
+            max = max.max(u);
         }
-        t.desc.min = [min[0], min[1], min[2], 0.0];
-        t.desc.extent = [0, 1, 2].map(|i| (max[i] - min[i]).max(0.0));
+        t.desc.min = [min.x, min.y, min.z, 0.0];
+        t.desc.extent = (max - min).max(Vec3::ZERO).to_array();
         t
     }
 
@@ -698,7 +774,7 @@ impl TrackInput {
 
     /// Sample `p` normalized to the track's range, per stored component.
     fn normalized(&self, p: usize) -> [f32; 3] {
-        let c = self.stored(self.values[p]);
+        let c = (self.inverse * Vec3::from_array(self.stored(self.values[p]))).to_array();
         [0, 1, 2].map(|i| {
             if self.desc.extent[i] > 0.0 {
                 (c[i] - self.desc.min[i]) / self.desc.extent[i]
@@ -1573,6 +1649,7 @@ fn assemble(
             Choice::Constant(v) => tracks.push(TrackDesc {
                 format: TrackFormat::Constant,
                 dropped: 0,
+                basis: Quat::IDENTITY,
                 min: v.to_array(),
                 extent: [0.0; 3],
                 ..t.desc

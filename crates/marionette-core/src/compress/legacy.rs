@@ -168,6 +168,7 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Vec<u8>, FormatError> {
             joint,
             min,
             extent,
+            basis: glam::Quat::IDENTITY,
         };
         if format == 0 && kind == TrackKind::Rotation {
             // Version 2 normalized constant rotations when sampling.

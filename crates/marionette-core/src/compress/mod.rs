@@ -82,7 +82,7 @@ pub use units::{guess_units, UnitGuess, ASSUMED_FIGURE_CM, UNIT_CONVENTIONS};
 
 use crate::local_to_model::{check_len, JobError};
 use crate::transform::Transform;
-use glam::{Quat, Vec4};
+use glam::{Quat, Vec3, Vec4};
 
 /// Asset units per centimetre for assets in metres (glTF).
 pub const UNITS_PER_CM_METRES: f32 = 0.01;
@@ -236,6 +236,10 @@ pub struct TrackDesc {
     pub min: [f32; 4],
     /// Range extent per stored component (`max − min`, ≥ 0).
     pub extent: [f32; 3],
+    /// Rotation of the frame the range is measured in (identity: the components as they
+    /// are): a key decodes to `basis · (min + extent ⊙ x)`, so that a track moving along one
+    /// direction (a hinge) spends bits on that direction only.
+    pub basis: Quat,
 }
 
 /// A morph-weight track of a compressed clip: raw `f32`, `width` values per sample.
@@ -727,6 +731,12 @@ pub(crate) fn decode_key(desc: &TrackDesc, keys: &SegKeys, data: &[u8], k: u32) 
             x = r[c] as f32 / 255.0 + r[3 + c] as f32 / 255.0 * x;
         }
         *out = desc.min[c] + desc.extent[c] * x;
+    }
+    if desc.basis != Quat::IDENTITY {
+        let c = desc.basis * Vec3::new(v[0], v[1], v[2]);
+        v[0] = c.x;
+        v[1] = c.y;
+        v[2] = c.z;
     }
     if desc.kind != TrackKind::Rotation {
         return Vec4::from_array(v);
