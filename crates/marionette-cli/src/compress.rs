@@ -51,8 +51,12 @@ struct Row {
     joints: usize,
     samples: u32,
     raw_bytes: usize,
+    /// The source's own key data (times and values), bytes.
+    source_key_bytes: usize,
     compressed_bytes: usize,
     ratio: f64,
+    /// `source_key_bytes / compressed_bytes`.
+    ratio_vs_source: f64,
     max_error_cm: f32,
     p99_error_cm: f32,
     share_under: f32,
@@ -198,8 +202,10 @@ fn compress_file(path: &Path, out_stem: &Path, args: &CompressArgs) -> Result<Ve
                 joints: model.skeleton.joint_count(),
                 samples: report.sample_count,
                 raw_bytes: report.raw_bytes,
+                source_key_bytes: report.source_key_bytes,
                 compressed_bytes: report.compressed_bytes,
                 ratio: report.ratio,
+                ratio_vs_source: report.ratio_vs_source,
                 max_error_cm: report.error.max_cm,
                 p99_error_cm: report.error.p99_cm,
                 share_under: report.error.share_under_threshold,
@@ -268,8 +274,9 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
             let v = serde_json::json!({
                 "file": r.file, "clip": r.clip, "clip_index": r.clip_index,
                 "units": r.units, "units_per_cm": r.units_per_cm, "joints": r.joints,
-                "samples": r.samples, "raw_bytes": r.raw_bytes, "compressed_bytes": r.compressed_bytes,
-                "ratio": r.ratio, "max_error_cm": r.max_error_cm, "p99_error_cm": r.p99_error_cm,
+                "samples": r.samples, "raw_bytes": r.raw_bytes,
+                "source_key_bytes": r.source_key_bytes, "compressed_bytes": r.compressed_bytes,
+                "ratio": r.ratio, "ratio_vs_source": r.ratio_vs_source, "max_error_cm": r.max_error_cm, "p99_error_cm": r.p99_error_cm,
                 "share_under_threshold": r.share_under, "seconds": r.seconds,
             });
             println!("{v}");
@@ -280,14 +287,16 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
             .map(|r| r.file.chars().count())
             .fold(28, usize::max);
         println!(
-            "{:<width$} {:<22} {:>6} {:>7} {:>10} {:>10} {:>7} {:>9} {:>9} {:>7}",
+            "{:<width$} {:<22} {:>6} {:>7} {:>10} {:>10} {:>10} {:>7} {:>7} {:>9} {:>9} {:>7}",
             "file",
             "clip",
             "joints",
             "samples",
             "raw B",
+            "source B",
             "packed B",
             "ratio",
+            "vs src",
             "max cm",
             "p99 cm",
             "secs"
@@ -297,14 +306,16 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
         for r in &rows {
             let file = &r.file;
             println!(
-                "{:<width$} {:<22} {:>6} {:>7} {:>10} {:>10} {:>7.2} {:>9.5} {:>9.5} {:>7.3}",
+                "{:<width$} {:<22} {:>6} {:>7} {:>10} {:>10} {:>10} {:>7.2} {:>7.2} {:>9.5} {:>9.5} {:>7.3}",
                 file,
                 r.clip,
                 r.joints,
                 r.samples,
                 r.raw_bytes,
+                r.source_key_bytes,
                 r.compressed_bytes,
                 r.ratio,
+                r.ratio_vs_source,
                 r.max_error_cm,
                 r.p99_error_cm,
                 r.seconds
@@ -318,12 +329,14 @@ pub fn run(args: &CompressArgs) -> Result<(), String> {
             }
         }
         let raw: usize = rows.iter().map(|r| r.raw_bytes).sum();
+        let source: usize = rows.iter().map(|r| r.source_key_bytes).sum();
         let packed: usize = rows.iter().map(|r| r.compressed_bytes).sum();
         let max = rows.iter().map(|r| r.max_error_cm).fold(0.0, f32::max);
         println!(
-            "total: {} clips, {raw} → {packed} bytes, ratio {:.2}, max error {max:.5} cm",
+            "total: {} clips, {raw} → {packed} bytes, ratio {:.2} ({:.2} against the source's {source} key bytes), max error {max:.5} cm",
             rows.len(),
-            raw as f64 / packed.max(1) as f64
+            raw as f64 / packed.max(1) as f64,
+            source as f64 / packed.max(1) as f64
         );
     }
     if failures.is_empty() {

@@ -21,7 +21,7 @@
 //! | 48 | 4 | samples per segment `G` (1–255) |
 //! | 52 | 4 | segment count `S` = max(1, ceil((N − 1) / G)) |
 //! | 56 | L, padded to 4 | name |
-//! | … | 36 or 52 × T | joint tracks: kind u8, format u8 (0 constant, 1 segmented), flags u8 (bits 0–1: dropped rotation component; bit 2: a basis follows; bit 7: STEP, hold each key until the next), reserved u8, joint u32, min 4×f32 (a constant's value; else the track's range minimum per stored component, in the basis), extent 3×f32, basis 4×f32 if flagged (a unit quaternion `B`: the stored components are `B · (min + extent ⊙ x)`) |
+//! | … | 36, 44 or 52 × T | joint tracks: kind u8, format u8 (0 constant, 1 segmented, 2 keyed), flags u8 (bits 0–1: dropped rotation component; bit 2: a basis follows; bit 7: STEP, hold each key until the next), cubic u8 (keyed: 1 = CUBICSPLINE; else 0), joint u32, min 4×f32 (a constant's value; else the track's range minimum per stored component, in the basis), extent 3×f32, basis 4×f32 if flagged (a unit quaternion `B`: the stored components are `B · (min + extent ⊙ x)`), keyed: key count u32 and byte offset u32 of its keys in the data block |
 //! | … | 12 × W | weight tracks: slot u32, width u32, data offset u32 (raw f32 at every sample) |
 //! | … | 4 × S | byte offset of each segment in the data block |
 //! | … | D | data block |
@@ -39,6 +39,11 @@
 //! bits (the middle of its range). After the last key of a segment a track interpolates
 //! towards the first key of
 //! the next segment, so a sample reads at most two segments: constant time, no search.
+//!
+//! After the segments come the keyed tracks' keys (each: `key count` times as f32, then the
+//! values, 3 or 4 f32 each, three per key for CUBICSPLINE: a binary search over the track's
+//! own times, used where the source's keys are fewer bytes than the grid), then the weight
+//! samples.
 //! A quantized component decodes as `min + extent × (r_min + r_extent × q / (2^bits − 1))`
 //! (without a sub-range: `min + extent × q / (2^bits − 1)`); a rotation rebuilds its
 //! dropped component as `sqrt(1 − x² − y² − z²)`.
@@ -46,8 +51,9 @@
 use glam::Quat;
 
 use super::{
-    component_bits, key_bytes, legacy, CompressedClip, Segment, TrackDesc, TrackFormat, TrackKind,
-    WeightTrackDesc, ADAPTIVE_FLAG, BITS_MASK, RANGE_FLAG, RAW_BITS, STRIDE_FLAG,
+    component_bits, key_bytes, keyed_bytes, legacy, CompressedClip, Segment, TrackDesc,
+    TrackFormat, TrackKind, WeightTrackDesc, ADAPTIVE_FLAG, BITS_MASK, RANGE_FLAG, RAW_BITS,
+    STRIDE_FLAG,
 };
 
 /// Magic bytes at the start of every compressed clip.
@@ -232,7 +238,7 @@ pub(crate) fn write_bytes(parts: &Parts) -> Vec<u8> {
         let rotated = t.basis != Quat::IDENTITY;
         let flags =
             t.dropped | if t.step { STEP_FLAG } else { 0 } | if rotated { BASIS_FLAG } else { 0 };
-        out.extend_from_slice(&[t.kind as u8, t.format as u8, flags, 0]);
+        out.extend_from_slice(&[t.kind as u8, t.format as u8, flags, u8::from(t.cubic)]);
         put_u32(&mut out, t.joint);
         for v in t.min {
             put_f32(&mut out, v);
@@ -244,6 +250,10 @@ pub(crate) fn write_bytes(parts: &Parts) -> Vec<u8> {
             for v in t.basis.to_array() {
                 put_f32(&mut out, v);
             }
+        }
+        if t.format == TrackFormat::Keyed {
+            put_u32(&mut out, t.key_count);
+            put_u32(&mut out, t.key_offset);
         }
     }
     for w in parts.weights {
@@ -515,9 +525,11 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
         let format = match format {
             0 => TrackFormat::Constant,
             1 => TrackFormat::Segmented,
+            2 => TrackFormat::Keyed,
             f => return Err(invalid(what(), format!("format {f}"))),
         };
-        if reserved != 0 || flags & !(STEP_FLAG | BASIS_FLAG | 3) != 0 {
+        let cubic = reserved == 1 && format == TrackFormat::Keyed;
+        if (reserved != 0 && !cubic) || flags & !(STEP_FLAG | BASIS_FLAG | 3) != 0 {
             return Err(invalid(what(), "reserved bits set"));
         }
         let joint = r.u32("track table")?;
@@ -537,9 +549,20 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
             }
             basis = Quat::from_array(q);
             if !(basis.is_finite() && (basis.length() - 1.0).abs() <= 1e-3)
-                || format == TrackFormat::Constant
+                || format != TrackFormat::Segmented
             {
                 return Err(invalid(what(), "basis is not a unit quaternion"));
+            }
+        }
+        let (mut key_count, mut key_offset) = (0, 0);
+        if format == TrackFormat::Keyed {
+            key_count = r.u32("track table")?;
+            key_offset = r.u32("track table")?;
+            if key_count == 0 || (cubic && flags & STEP_FLAG != 0) {
+                return Err(invalid(
+                    what(),
+                    "keyed track without keys or both STEP and cubic",
+                ));
             }
         }
         if joint >= joint_count {
@@ -563,6 +586,9 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
             min,
             extent,
             basis,
+            cubic,
+            key_count,
+            key_offset,
         });
     }
     let weight_table = weight_count.checked_mul(WEIGHT_ENTRY);
@@ -611,7 +637,7 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
         let seg = Segment::new(s, segment_samples, segment_total, sample_count);
         let mut cur = offset;
         for (i, t) in tracks.iter().enumerate() {
-            if t.format == TrackFormat::Constant {
+            if t.format != TrackFormat::Segmented {
                 continue;
             }
             let what = || format!("segment {s}, track {i}");
@@ -674,6 +700,31 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
             cur += len;
         }
         expected_at = cur;
+    }
+    // Keyed tracks follow the segments: finite, non-decreasing times and finite values.
+    for (i, t) in tracks.iter().enumerate() {
+        if t.format != TrackFormat::Keyed {
+            continue;
+        }
+        let start = t.key_offset as usize;
+        let len = keyed_bytes(t.kind, t.cubic, t.key_count);
+        let what = || format!("track {i}");
+        if start < expected_at || start.checked_add(len).is_none_or(|e| e > keys_end) {
+            return Err(invalid(what(), "keys lie outside the keyed block"));
+        }
+        let region = &data[start..start + len];
+        if !finite_f32s(region) {
+            return Err(invalid(what(), "key is not finite"));
+        }
+        let times = &region[..4 * t.key_count as usize];
+        let mut previous = f32::NEG_INFINITY;
+        for c in times.chunks_exact(4) {
+            let time = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+            if time < previous {
+                return Err(invalid(what(), "key times decrease"));
+            }
+            previous = time;
+        }
     }
     // Weight samples follow the segments and must be finite.
     for (i, w) in weights.iter().enumerate() {

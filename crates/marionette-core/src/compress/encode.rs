@@ -1,10 +1,10 @@
 //! The compressor and ACL's error metric.
 
-use super::buffer::{self, BitWriter, Parts, DATA_PADDING};
+use super::buffer::{self, BitWriter, Parts, DATA_PADDING, MAX_SEGMENT_SAMPLES};
 use super::{
-    component_bits, components, put_segment_header, sample_segment, CompressError, CompressedClip,
-    CompressionSettings, DecompressionJob, SegKeys, Segment, TrackDesc, TrackFormat, TrackKind,
-    WeightTrackDesc, RAW_BITS,
+    component_bits, components, keyed_bytes, put_segment_header, sample_keyed, sample_segment,
+    CompressError, CompressedClip, CompressionSettings, DecompressionJob, SegKeys, Segment,
+    TrackDesc, TrackFormat, TrackKind, WeightTrackDesc, RAW_BITS,
 };
 use crate::clip::{Clip, Interpolation};
 use crate::local_to_model::local_to_model;
@@ -73,6 +73,8 @@ pub struct CompressionReport {
     pub quantized_tracks: usize,
     /// Joint tracks stored as raw `f32` keys.
     pub raw_tracks: usize,
+    /// Joint tracks stored as the source's own keys (fewer bytes than the grid).
+    pub keyed_tracks: usize,
     /// Mean bits per component over the quantized segments of quantized tracks.
     pub mean_bits: f32,
     /// Mean key stride over the same segments (key reduction: 1 = every sample kept).
@@ -571,6 +573,9 @@ enum Choice {
     Default,
     Constant(Vec4),
     Segments(Vec<SegChoice>),
+    /// The source's own keys: the track's row (offset 0) and its times and values with
+    /// [`DATA_PADDING`] zero bytes after them.
+    Keyed(TrackDesc, Vec<u8>),
 }
 
 /// Segment layout of the grid.
@@ -698,6 +703,9 @@ impl TrackInput {
                 min: [0.0; 4],
                 extent: [0.0; 3],
                 basis: Quat::IDENTITY,
+                cubic: false,
+                key_count: 0,
+                key_offset: 0,
             },
             inverse: Quat::IDENTITY,
         };
@@ -882,13 +890,70 @@ impl TrackInput {
         )
     }
 
-    /// Decoded value at grid position `pos` under `choice`.
-    fn decoded(&self, layout: &Layout, choice: &Choice, pos: f32) -> Vec4 {
+    /// Decoded value at grid position `pos` (time `time`) under `choice`.
+    fn decoded(&self, layout: &Layout, choice: &Choice, pos: f32, time: f32) -> Vec4 {
         match choice {
             Choice::Default => self.rest,
             Choice::Constant(v) => *v,
             Choice::Segments(segs) => self.decoded_segments(layout, segs, pos),
+            Choice::Keyed(desc, bytes) => sample_keyed(desc, bytes, time),
         }
+    }
+
+    /// The source's own keys for this property, if one source track drives it and its
+    /// keys are fewer bytes than `than` (the track's segmented size).
+    fn keyed(&self, clip: &Clip, than: usize) -> Option<Choice> {
+        let mut desc = TrackDesc {
+            format: TrackFormat::Keyed,
+            basis: Quat::IDENTITY,
+            dropped: 0,
+            min: [0.0; 4],
+            extent: [0.0; 3],
+            ..self.desc
+        };
+        let mut bytes = Vec::new();
+        let (interpolation, times) = match self.kind {
+            TrackKind::Rotation => {
+                let mut it = clip.rotations.iter().filter(|t| t.target == self.joint);
+                let (Some(t), None) = (it.next(), it.next()) else {
+                    return None;
+                };
+                for q in &t.values {
+                    for x in q.to_array() {
+                        bytes.extend_from_slice(&x.to_le_bytes());
+                    }
+                }
+                (t.interpolation, &t.times)
+            }
+            kind => {
+                let tracks = if kind == TrackKind::Translation {
+                    &clip.translations
+                } else {
+                    &clip.scales
+                };
+                let mut it = tracks.iter().filter(|t| t.target == self.joint);
+                let (Some(t), None) = (it.next(), it.next()) else {
+                    return None;
+                };
+                for v in &t.values {
+                    for x in v.to_array() {
+                        bytes.extend_from_slice(&x.to_le_bytes());
+                    }
+                }
+                (t.interpolation, &t.times)
+            }
+        };
+        desc.step = interpolation == Interpolation::Step;
+        desc.cubic = interpolation == Interpolation::CubicSpline;
+        desc.key_count = times.len() as u32;
+        let size = keyed_bytes(self.kind, desc.cubic, desc.key_count) + 8;
+        if times.is_empty() || size >= than {
+            return None;
+        }
+        let mut all: Vec<u8> = times.iter().flat_map(|t| t.to_le_bytes()).collect();
+        all.extend_from_slice(&bytes);
+        all.extend_from_slice(&[0u8; DATA_PADDING]);
+        Some(Choice::Keyed(desc, all))
     }
 
     /// Largest contribution over the samples segment `s` owns, with `cur` as its keys and
@@ -1211,7 +1276,7 @@ impl Evaluator<'_> {
             self.pose.copy_from_slice(self.skeleton.rest_pose());
             let pos = self.grid.eval_pos[i];
             for (t, c) in inputs.iter().zip(choices) {
-                let v = t.decoded(&self.layout, c, pos);
+                let v = t.decoded(&self.layout, c, pos, self.grid.eval_times[i]);
                 let out = &mut self.pose[t.joint as usize];
                 match t.kind {
                     TrackKind::Rotation => out.rotation = Quat::from_vec4(v),
@@ -1396,7 +1461,7 @@ pub fn compress(
                 }
                 let c = t.contribution(
                     t.of(&raw_pose[a as usize]),
-                    t.decoded(&layout, &choices[ti], pos),
+                    t.decoded(&layout, &choices[ti], pos, grid.eval_times[i]),
                 );
                 if pick.is_none_or(|(_, best)| c > best) {
                     pick = Some((ti, c));
@@ -1532,6 +1597,40 @@ pub fn compress(
         }
     }
 
+    // The source's own keys where they are fewer bytes than the track's segments, largest
+    // saving first, each kept if the whole clip still meets the threshold (exact keys on one
+    // track can undo an error that cancelled another's).
+    let mut candidates: Vec<(usize, usize, Choice)> = Vec::new();
+    for (ti, (t, c)) in inputs.iter().zip(&choices).enumerate() {
+        if let Choice::Segments(segs) = c {
+            let basis = if t.desc.basis == Quat::IDENTITY {
+                0
+            } else {
+                16
+            };
+            let size = segs.iter().map(|s| s.bits().div_ceil(8)).sum::<usize>() + basis;
+            if let Some(k) = t.keyed(clip, size) {
+                let Choice::Keyed(desc, _) = &k else {
+                    continue;
+                };
+                let saving = size - keyed_bytes(t.kind, desc.cubic, desc.key_count);
+                candidates.push((saving, ti, k));
+            }
+        }
+    }
+    candidates.sort_by_key(|&(saving, ti, _)| (std::cmp::Reverse(saving), ti));
+    if !candidates.is_empty() {
+        let mut trial = vec![0.0f32; errors.len()];
+        for (_, ti, k) in candidates {
+            let previous = std::mem::replace(&mut choices[ti], k);
+            eval.run(&inputs, &choices, all.clone(), &mut trial);
+            if fits(&trial) {
+                errors.copy_from_slice(&trial);
+            } else {
+                choices[ti] = previous;
+            }
+        }
+    }
     let compressed = assemble(clip, &grid, &layout, &inputs, &choices, &offsets)?;
     let errors = grid_errors(&grid, skeleton, &compressed, shell_units);
     let stats = stats_from(
@@ -1557,6 +1656,7 @@ pub fn compress(
         constant_tracks: 0,
         quantized_tracks: 0,
         raw_tracks: 0,
+        keyed_tracks: 0,
         mean_bits: 0.0,
         mean_stride: 0.0,
         repair_steps,
@@ -1567,6 +1667,7 @@ pub fn compress(
         match c {
             Choice::Default => report.default_tracks += 1,
             Choice::Constant(_) => report.constant_tracks += 1,
+            Choice::Keyed(..) => report.keyed_tracks += 1,
             Choice::Segments(segs) if segs.iter().all(|s| s.keys.bits == RAW_BITS) => {
                 report.raw_tracks += 1
             }
@@ -1655,8 +1756,19 @@ fn assemble(
                 ..t.desc
             }),
             Choice::Segments(_) => tracks.push(t.desc),
+            Choice::Keyed(desc, _) => tracks.push(*desc),
         }
     }
+    // Without segmented tracks the segments are empty: as few as possible.
+    let layout = if choices.iter().any(|c| matches!(c, Choice::Segments(_))) {
+        *layout
+    } else {
+        Layout {
+            segment_samples: MAX_SEGMENT_SAMPLES,
+            segments: buffer::segment_count(layout.samples, MAX_SEGMENT_SAMPLES),
+            ..*layout
+        }
+    };
     let mut segment_offsets = Vec::with_capacity(layout.segments as usize);
     for s in 0..layout.segments as usize {
         segment_offsets.push(data.len() as u32);
@@ -1672,6 +1784,16 @@ fn assemble(
                 );
                 data.extend_from_slice(&k.bytes[..k.bytes.len() - DATA_PADDING]);
             }
+        }
+    }
+    // Keyed tracks' times and values, after the segments.
+    let mut keyed = tracks.iter_mut().filter(|t| t.format == TrackFormat::Keyed);
+    for c in choices {
+        if let Choice::Keyed(_, bytes) = c {
+            if let Some(t) = keyed.next() {
+                t.key_offset = data.len() as u32;
+            }
+            data.extend_from_slice(&bytes[..bytes.len() - DATA_PADDING]);
         }
     }
     // Morph weights: raw f32 at every grid sample.

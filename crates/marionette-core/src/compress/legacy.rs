@@ -169,6 +169,9 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Vec<u8>, FormatError> {
             min,
             extent,
             basis: glam::Quat::IDENTITY,
+            cubic: false,
+            key_count: 0,
+            key_offset: 0,
         };
         if format == 0 && kind == TrackKind::Rotation {
             // Version 2 normalized constant rotations when sampling.

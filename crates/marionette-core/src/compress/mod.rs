@@ -216,6 +216,10 @@ pub enum TrackFormat {
     /// Keys in every segment, each segment with its own bit rate (1–24 bits per component,
     /// or raw `f32`), key stride and optional sub-range of the track's range.
     Segmented = 1,
+    /// The source's own keys, where they are smaller than the grid: `key_count` times and
+    /// their values as `f32` (CUBICSPLINE: in-tangent, value, out-tangent per key), sampled as
+    /// the source is (a binary search over the track's own key times).
+    Keyed = 2,
 }
 
 /// One joint track of a compressed clip (a row of the buffer's track table).
@@ -240,6 +244,14 @@ pub struct TrackDesc {
     /// are): a key decodes to `basis · (min + extent ⊙ x)`, so that a track moving along one
     /// direction (a hinge) spends bits on that direction only.
     pub basis: Quat,
+    /// [`TrackFormat::Keyed`]: the source's keys are CUBICSPLINE (else STEP when `step`,
+    /// else LINEAR).
+    pub cubic: bool,
+    /// [`TrackFormat::Keyed`]: number of keys (≥ 1; 0 otherwise).
+    pub key_count: u32,
+    /// [`TrackFormat::Keyed`]: byte offset of the key times in the data block (the values
+    /// follow them).
+    pub key_offset: u32,
 }
 
 /// A morph-weight track of a compressed clip: raw `f32`, `width` values per sample.
@@ -390,6 +402,8 @@ impl CompressedClip {
             let out = &mut local[desc.joint as usize];
             let value = if desc.format == TrackFormat::Constant {
                 Vec4::from_array(desc.min)
+            } else if desc.format == TrackFormat::Keyed {
+                sample_keyed(desc, data, time)
             } else {
                 let cur = SegKeys::parse(desc, data, a, &here);
                 a = cur.end;
@@ -750,6 +764,95 @@ pub(crate) fn decode_key(desc: &TrackDesc, keys: &SegKeys, data: &[u8], k: u32) 
         _ => Vec4::new(a, b, c, rebuilt),
     };
     q.normalize()
+}
+
+/// Components per value of a keyed track.
+#[inline]
+pub(crate) fn keyed_components(kind: TrackKind) -> usize {
+    if kind == TrackKind::Rotation {
+        4
+    } else {
+        3
+    }
+}
+
+/// Bytes of a keyed track's times and values.
+#[inline]
+pub(crate) fn keyed_bytes(kind: TrackKind, cubic: bool, keys: u32) -> usize {
+    let per_key = if cubic { 3 } else { 1 } * keyed_components(kind);
+    keys as usize * 4 * (1 + per_key)
+}
+
+/// A keyed track at `time`: the source sampler's arithmetic (clamped to the first and last
+/// key, the later key at equal times; lerp, shortest-path slerp or Hermite).
+#[inline]
+pub(crate) fn sample_keyed(desc: &TrackDesc, data: &[u8], time: f32) -> Vec4 {
+    let n = desc.key_count as usize;
+    let base = desc.key_offset as usize;
+    let key_time = |k: usize| read_f32(data, base + 4 * k);
+    let comps = keyed_components(desc.kind);
+    let values = base + 4 * n;
+    let value = |i: usize| {
+        let at = values + 4 * comps * i;
+        let mut v = [0.0f32; 4];
+        for (c, out) in v.iter_mut().enumerate().take(comps) {
+            *out = read_f32(data, at + 4 * c);
+        }
+        Vec4::from_array(v)
+    };
+    let (k, alpha) = if n < 2 || time <= key_time(0) {
+        (0, 0.0)
+    } else if time >= key_time(n - 1) {
+        (n - 1, 0.0)
+    } else {
+        // key_time(lo) ≤ time < key_time(hi).
+        let (mut lo, mut hi) = (0usize, n - 1);
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if key_time(mid) <= time {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let (t0, t1) = (key_time(lo), key_time(lo + 1));
+        (lo, (time - t0) / (t1 - t0))
+    };
+    if desc.step {
+        return value(k);
+    }
+    if !desc.cubic {
+        if alpha == 0.0 {
+            return value(k);
+        }
+        return interpolate(desc.kind, value(k), value(k + 1), alpha);
+    }
+    if alpha == 0.0 {
+        return value(3 * k + 1);
+    }
+    let dt = key_time(k + 1) - key_time(k);
+    let s = alpha;
+    let (s2, s3) = (s * s, s * s * s);
+    let (h00, h10, h01, h11) = (
+        2.0 * s3 - 3.0 * s2 + 1.0,
+        s3 - 2.0 * s2 + s,
+        -2.0 * s3 + 3.0 * s2,
+        s3 - s2,
+    );
+    let v0 = value(3 * k + 1);
+    let v = v0 * h00
+        + value(3 * k + 2) * (h10 * dt)
+        + value(3 * k + 4) * h01
+        + value(3 * k + 3) * (h11 * dt);
+    if desc.kind != TrackKind::Rotation {
+        return v;
+    }
+    let len = v.length();
+    if len > 0.0 && len.is_finite() {
+        v / len
+    } else {
+        v0
+    }
 }
 
 /// A STEP track holds key `k0` until the next key; a position within this share of a grid
