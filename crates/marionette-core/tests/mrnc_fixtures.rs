@@ -122,6 +122,34 @@ fn version_2_fixture_samples_as_written() {
 }
 
 #[test]
+fn version_1_fixture_samples_as_written() {
+    check(
+        "v1_131_01_120.mrnc",
+        "v1_131_01_120.json",
+        BufferVersion::V1,
+        1e-5,
+    );
+}
+
+#[test]
+fn version_3_fixture_samples_as_written() {
+    check(
+        "v3_131_01_120.mrnc",
+        "v3_131_01_120.json",
+        BufferVersion::V3,
+        1e-6,
+    );
+    // The fixture exercises the version's features: segments, a basis, sub-ranges.
+    let clip =
+        CompressedClip::from_bytes(std::fs::read(fixture("v3_131_01_120.mrnc")).unwrap()).unwrap();
+    assert!(clip.segment_count() > 1);
+    assert!(clip
+        .tracks()
+        .iter()
+        .any(|t| t.basis != marionette_core::glam::Quat::IDENTITY));
+}
+
+#[test]
 fn version_2_reads_as_the_current_version() {
     let bytes = std::fs::read(fixture("v2_131_01_120.mrnc")).unwrap();
     let clip = CompressedClip::from_bytes(bytes).unwrap();
