@@ -3,9 +3,11 @@
 //! [`compress`] turns any [`Clip`](crate::Clip) of a [`Skeleton`](crate::Skeleton) into a
 //! [`CompressedClip`]: one versioned, checksummed byte buffer that is the only thing shared
 //! between the compressor and the decompressor ([`CompressedClip::as_bytes`] /
-//! [`CompressedClip::from_bytes`]). Sampling a compressed clip ([`DecompressionJob`]) costs
-//! the same forward, backward and at random times (no cursor, no key search), and allocates
-//! nothing: the caller owns the output pose.
+//! [`CompressedClip::from_bytes`]; layout in `buffer.rs`, versions in [`BufferVersion`]).
+//! Sampling a compressed clip ([`DecompressionJob`]) reads it in place, costs the same
+//! forward, backward and at random times (the segment index comes from the time: no
+//! cursor, no key search, except over the own keys of a keyed track), and allocates nothing:
+//! the caller owns the output pose.
 //!
 //! ## Pipeline
 //! 1. **Uniform resampling on a grid that tracks the raw clip.** The grid rate is the clip's
@@ -19,23 +21,24 @@
 //!    pose (within a small share of the error budget) is dropped: like an absent track in a
 //!    raw clip, the output keeps the rest pose the caller filled in. A track that never moves
 //!    is stored once, in full precision.
-//! 3. **Range reduction and quantization.** Every animated track is normalized to its own
-//!    per-component `[min, min + extent]` and quantized to `bits` per component (1–24), or
-//!    kept as raw `f32` where 24 bits are not enough. Rotations drop one component (a
-//!    per-track *smallest-three*: the component with the largest minimum magnitude over the
-//!    track is dropped, made non-negative by the `q ≡ −q` symmetry, and rebuilt as
-//!    `sqrt(1 − x² − y² − z²)`); fixing it per track keeps range reduction possible, which
-//!    per-sample smallest-three (a 2-bit index per key) would defeat.
-//! 4. **Bit rate per track against an error bound.** Each track gets a share of the budget
-//!    from the hierarchy (its contribution to the farthest virtual vertex below it:
-//!    `angle × reach` for rotations, `|Δt|` for translations, `|Δs| × reach` for scales),
-//!    and the cheapest (key stride, bit rate) that keeps its contribution under that share is
-//!    chosen. **Key reduction**: a track may keep only every 2nd, 4th, … sample (`stride`),
-//!    interpolating linearly between kept ones, when that is smaller at the same error.
-//! 5. **Verification and repair.** The full object-space error (below) is computed at every
-//!    sample through the decoder itself; while some vertex is over the threshold, the track
-//!    on its chain with the largest contribution is refined (halved stride, then one more bit,
-//!    then raw).
+//! 3. **Range reduction and quantization, per segment.** Every animated track has a range
+//!    (per component, in its principal-axes basis) over the clip; the grid is cut into
+//!    segments of [`SEGMENT_SAMPLES`] samples, and in each a track stores keys at its own
+//!    bit rate (1–24 bits for the widest component, fewer for narrower ones, or raw `f32`),
+//!    key stride (key removal: every `stride`-th sample, interpolated in between) and
+//!    optional 8-bit sub-range. Rotations drop one component (the one with the largest
+//!    minimum magnitude over the track, made non-negative by `q ≡ −q`, rebuilt as
+//!    `sqrt(1 − x² − y² − z²)`).
+//! 4. **Bit rate per track and segment against an error bound.** Each track gets a share of
+//!    the threshold from the hierarchy (its contribution to the farthest virtual vertex below
+//!    it: `angle × reach` for rotations, `|Δt|` for translations, `|Δs| × reach` for scales),
+//!    and each segment the cheapest keys that keep the contribution within it.
+//! 5. **Verification, repair and relaxation.** The full object-space error (below) is
+//!    computed through the decoder's own arithmetic; while some vertex is over the threshold,
+//!    the segment of the track on its chain with the largest contribution gets half the
+//!    budget; then each segment's budget is doubled where the error allows. Where a track's
+//!    source keys are fewer bytes than its segments, they are stored instead (a keyed track)
+//!    if the clip still meets the threshold.
 //!
 //! ## Error metric (ACL's)
 //! For every joint `j` and every evaluation time — the raw clip's key times, the grid
