@@ -1546,12 +1546,19 @@ pub fn compress(
     }
 
     // Relaxation: where the measured error leaves room, give each track's segments (largest
-    // first) twice their budget and keep the cheaper keys if every time they can move
-    // still meets the threshold.
+    // first) twice their budget, then √2 and 1.19 times, and keep the cheaper keys if every
+    // time they can move still meets the threshold.
     let mut relax_steps = 0;
     if fits(&errors) {
         let mut saved = Vec::new();
-        'relax: for _round in 0..RELAX_ROUNDS {
+        let rounds = RELAX_FACTORS
+            .iter()
+            .flat_map(|&f| std::iter::repeat_n(f, RELAX_ROUNDS));
+        let mut skip_factor = None;
+        'relax: for factor in rounds {
+            if skip_factor == Some(factor) {
+                continue;
+            }
             let mut order: Vec<(usize, usize, usize)> = Vec::new();
             for (ti, c) in choices.iter().enumerate() {
                 if let Choice::Segments(segs) = c {
@@ -1567,7 +1574,7 @@ pub fn compress(
                 let Choice::Segments(segs) = &mut choices[ti] else {
                     continue;
                 };
-                let trial_budget = budgets[ti][s] * 2.0;
+                let trial_budget = budgets[ti][s] * factor;
                 let next = segs.get(s + 1);
                 let trial =
                     inputs[ti].choose_segment(&layout, s as u32, trial_budget, next, max_stride);
@@ -1592,7 +1599,8 @@ pub fn compress(
                 }
             }
             if !changed {
-                break;
+                // No segment took this factor: on to the next, finer one.
+                skip_factor = Some(factor);
             }
         }
     }
@@ -1721,8 +1729,10 @@ fn source_key_bytes(clip: &Clip) -> usize {
         .sum()
 }
 
-/// Rounds of the relaxation pass.
+/// Most rounds of the relaxation pass per budget factor.
 const RELAX_ROUNDS: usize = 3;
+/// The budget factors the relaxation pass tries, coarse to fine.
+const RELAX_FACTORS: [f32; 3] = [2.0, std::f32::consts::SQRT_2, 1.19];
 
 /// Most distances per sample the exact reach pass may compute (vertices × ancestors, summed
 /// over joints); deeper hierarchies use the linear bound (see `track_inputs`).
