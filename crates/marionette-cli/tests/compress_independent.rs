@@ -134,13 +134,13 @@ const FOX_BOUND_CM: f64 = 0.015;
 fn bvh_takes_and_fox_run_match_their_sources_through_the_cli() {
     let dir = temp_dir("compress-independent");
     let bvh = assets().join("bvh");
-    // (file, clip, the ratio each must reach with the units found by default).
+    // (file, the ratio each must reach with the units found by default: 1.25 × ACL 2.1's
+    // 16.97, 16.81, 15.77 and 30.53 at its default settings).
     let takes = [
         ("131_01.bvh", 21.2),
         ("131_03.bvh", 21.0),
         ("01_01.bvh", 19.7),
-        // The goal is 38.2 : 1 (1.25 × ACL 2.1's 30.53); this build reaches 37.9.
-        ("pirouette.bvh", 37.9),
+        ("pirouette.bvh", 38.2),
     ];
     for (file, goal) in takes {
         let (worst, compared, report) = check(&bvh.join(file), "0", &dir);
