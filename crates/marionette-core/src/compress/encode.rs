@@ -2,9 +2,9 @@
 
 use super::buffer::{self, BitWriter, Parts, DATA_PADDING, MAX_SEGMENT_SAMPLES};
 use super::{
-    component_bits, components, keyed_bytes, put_segment_header, sample_keyed, sample_segment,
-    CompressError, CompressedClip, CompressionSettings, DecompressionJob, SegKeys, Segment,
-    TrackDesc, TrackFormat, TrackKind, WeightTrackDesc, RAW_BITS,
+    component_bits, components, interpolate, keyed_bytes, put_segment_header, sample_keyed,
+    sample_segment, CompressError, CompressedClip, CompressionSettings, DecompressionJob, SegKeys,
+    Segment, TrackDesc, TrackFormat, TrackKind, WeightTrackDesc, RAW_BITS, STEP_SNAP,
 };
 use crate::clip::{Clip, Interpolation};
 use crate::local_to_model::local_to_model;
@@ -807,8 +807,8 @@ impl TrackInput {
         let mut range = None;
         let mut comp_bits = [bits; 3];
         if bits == RAW_BITS {
-            bytes = Vec::new();
             let width = components(self.kind, bits);
+            bytes = Vec::with_capacity(key_count as usize * width * 4 + DATA_PADDING);
             for p in positions {
                 for &x in &self.values[p].to_array()[..width] {
                     bytes.extend_from_slice(&x.to_le_bytes());
@@ -857,6 +857,7 @@ impl TrackInput {
             bytes = w.finish();
         }
         let len = bytes.len();
+        bytes.reserve_exact(DATA_PADDING);
         bytes.extend_from_slice(&[0u8; DATA_PADDING]);
         SegChoice {
             keys: SegKeys {
@@ -1236,20 +1237,54 @@ fn track_inputs(
     (inputs, deepest_below)
 }
 
-/// Per-`(evaluation time, joint)` error of resampling alone: every animated track stored raw
-/// at every grid sample (asset units).
+/// Per-`(evaluation time, joint)` error of resampling alone: every animated track as it is
+/// at every grid sample, interpolated as the decoder interpolates (asset units). Computed
+/// from the samples directly: no buffer, so that trying a fine grid costs no more than the
+/// grid itself.
 fn resampling_errors(
-    clip: &Clip,
     skeleton: &Skeleton,
     grid: &Grid,
     inputs: &[TrackInput],
-    offsets: &[u32],
     shell_units: f32,
-) -> Result<Vec<f32>, CompressError> {
-    let layout = Layout::new(grid.n as u32);
-    let raw: Vec<Choice> = inputs.iter().map(|t| t.raw(&layout)).collect();
-    let lossless = assemble(clip, grid, &layout, inputs, &raw, offsets)?;
-    Ok(grid_errors(grid, skeleton, &lossless, shell_units))
+) -> Vec<f32> {
+    let j = grid.joints;
+    let verts = shell(shell_units);
+    let mut pose = vec![Transform::IDENTITY; j];
+    let mut model = vec![Mat4::IDENTITY; j];
+    let mut errors = Vec::with_capacity(grid.eval_pos.len() * j);
+    for (i, &pos) in grid.eval_pos.iter().enumerate() {
+        pose.copy_from_slice(skeleton.rest_pose());
+        for t in inputs {
+            let last = t.values.len() - 1;
+            let i0 = (pos as usize).min(last);
+            let i1 = (i0 + 1).min(last);
+            let mut alpha = pos - i0 as f32;
+            if t.desc.step {
+                alpha = if alpha >= 1.0 - STEP_SNAP { 1.0 } else { 0.0 };
+            }
+            let v = if alpha == 0.0 {
+                t.values[i0]
+            } else if alpha == 1.0 && t.desc.step {
+                t.values[i1]
+            } else {
+                interpolate(t.kind, t.values[i0], t.values[i1], alpha)
+            };
+            let out = &mut pose[t.joint as usize];
+            match t.kind {
+                TrackKind::Rotation => out.rotation = Quat::from_vec4(v.normalize()),
+                TrackKind::Translation => out.translation = v.truncate(),
+                TrackKind::Scale => out.scale = v.truncate(),
+            }
+        }
+        local_to_model(skeleton.parents(), &pose, Mat4::IDENTITY, &mut model);
+        let raw = &grid.eval_model[i * j..(i + 1) * j];
+        errors.extend(
+            raw.iter()
+                .zip(&model)
+                .map(|(r, l)| vertex_error(r, l, &verts)),
+        );
+    }
+    errors
 }
 
 /// Errors of the in-memory encoding at evaluation times `range`, written into `errors`;
@@ -1356,7 +1391,7 @@ pub fn compress(
     let (offsets, _) = weight_layout(clip)?;
     let mut grid = build_grid(clip, skeleton, frames_for(clip, base)?, base, &keys)?;
     let (mut inputs, mut deepest_below) = track_inputs(clip, skeleton, &grid, settings);
-    let mut floor = resampling_errors(clip, skeleton, &grid, &inputs, &offsets, shell_units)?;
+    let mut floor = resampling_errors(skeleton, &grid, &inputs, shell_units);
     let mut worst = floor.iter().copied().fold(0.0, f32::max);
     // Keep doubling while over the share; adopt a finer grid only where it cuts the worst
     // error by 5 % and by 5 % of the threshold (a STEP key off every grid never converges),
@@ -1372,8 +1407,7 @@ pub fn compress(
         };
         let finer = build_grid(clip, skeleton, frames, candidate, &keys)?;
         let (finer_inputs, finer_deepest) = track_inputs(clip, skeleton, &finer, settings);
-        let finer_floor =
-            resampling_errors(clip, skeleton, &finer, &finer_inputs, &offsets, shell_units)?;
+        let finer_floor = resampling_errors(skeleton, &finer, &finer_inputs, shell_units);
         let finer_worst = finer_floor.iter().copied().fold(0.0, f32::max);
         // Both a relative and an absolute gain: f32 noise (Fox's ~100-unit coordinates against
         // a 1e-4-unit threshold) moves the worst error by a few percent between grids.
@@ -1752,7 +1786,22 @@ fn assemble(
     choices: &[Choice],
     offsets: &[u32],
 ) -> Result<CompressedClip, CompressError> {
-    let mut data = Vec::new();
+    // The data block's size, so that it is allocated once (raw encodings of long clips are
+    // large).
+    let size: usize = choices
+        .iter()
+        .map(|c| match c {
+            Choice::Segments(segs) => segs.iter().map(|s| s.bits().div_ceil(8)).sum(),
+            Choice::Keyed(_, bytes) => bytes.len() - DATA_PADDING,
+            _ => 0,
+        })
+        .sum::<usize>()
+        + clip
+            .weights
+            .iter()
+            .map(|w| w.width * grid.n * 4)
+            .sum::<usize>();
+    let mut data = Vec::with_capacity(size);
     let mut tracks = Vec::new();
     for (t, c) in inputs.iter().zip(choices) {
         match c {

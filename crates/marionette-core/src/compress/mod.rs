@@ -860,7 +860,7 @@ pub(crate) fn sample_keyed(desc: &TrackDesc, data: &[u8], time: f32) -> Vec4 {
 
 /// A STEP track holds key `k0` until the next key; a position within this share of a grid
 /// interval before a key counts as on it (`time × rate` rounding).
-const STEP_SNAP: f32 = 1e-4;
+pub(crate) const STEP_SNAP: f32 = 1e-4;
 
 /// Interpolates two decoded values of a track (lerp, or the raw sampler's slerp: mocap has
 /// keys far apart, where nlerp would leave the raw clip's path by centimetres).
