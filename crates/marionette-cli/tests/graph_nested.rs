@@ -133,37 +133,14 @@ fn a_missing_nested_machine_is_an_error_with_its_line() {
     assert_eq!(err.trim_end().lines().count(), 1);
 }
 
-/// Two levels: `Combat` is machine `combat`, whose state `Attack` is machine `attack`.
-const DEEP: &str = r#"parameters = [
-    { name = "fight", type = "bool", default = false },
-    { name = "jab", type = "trigger" },
-]
+/// Two levels: `Combat` is machine `combat` (as in [`GRAPH`]), whose state `Attack` is
+/// machine `attack`.
+fn deep() -> String {
+    let layers = &GRAPH[..GRAPH.find("[[machine]]").unwrap()];
+    format!("{layers}{DEEP_MACHINES}")
+}
 
-[[layer]]
-name = "base"
-entry = "Idle"
-
-[[layer.state]]
-name = "Idle"
-motion = "Idle"
-
-[[layer.state]]
-name = "Combat"
-machine = "combat"
-
-[[layer.transition]]
-from = "Idle"
-to = "Combat"
-when = ["fight"]
-duration = 0.2
-
-[[layer.transition]]
-from = "Combat"
-to = "Idle"
-when = ["!fight"]
-duration = 0.3
-
-[[machine]]
+const DEEP_MACHINES: &str = r#"[[machine]]
 name = "combat"
 entry = "Guard"
 
@@ -206,7 +183,7 @@ fn machines_nest_two_levels_deep() {
     let inputs = "[[input]]\ntime = 0.5\nfight = true\n\n[[input]]\ntime = 1.0\njab = true\n\n[[input]]\ntime = 3.0\nfight = false\n";
     let s = states(
         "deep",
-        DEEP,
+        &deep(),
         inputs,
         &["0.6", "0.9", "1.05", "2.5", "3.05", "3.5"],
     )
@@ -225,7 +202,7 @@ fn machines_nest_two_levels_deep() {
 
 #[test]
 fn a_machine_that_contains_itself_is_an_error_with_its_line() {
-    let g = DEEP.replace("motion = \"ThumbsUp\"", "machine = \"combat\"");
+    let g = deep().replace("motion = \"ThumbsUp\"", "machine = \"combat\"");
     let err = states("cycle", &g, "", &["1"]).unwrap_err();
     assert!(
         err.contains(

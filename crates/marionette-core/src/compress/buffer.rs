@@ -306,6 +306,33 @@ impl Reader<'_> {
     pub(crate) fn f32(&mut self, what: &'static str) -> Result<f32, FormatError> {
         Ok(f32::from_bits(self.u32(what)?))
     }
+
+    /// The clip name (`name_len` UTF-8 bytes, padded to 4), after checking that the
+    /// `track_count` entries of `entry_bytes` that follow fit in the buffer (before anything
+    /// is allocated for them).
+    pub(crate) fn name_and_track_room(
+        &mut self,
+        name_len: usize,
+        track_count: usize,
+        entry_bytes: usize,
+    ) -> Result<String, FormatError> {
+        let name = self.take(name_len, "name")?;
+        let name = std::str::from_utf8(name)
+            .map_err(|_| invalid("name", "not UTF-8"))?
+            .to_string();
+        self.take((4 - name_len % 4) % 4, "name padding")?;
+        let table = track_count
+            .checked_mul(entry_bytes)
+            .ok_or_else(|| invalid("track count", track_count.to_string()))?;
+        if self.at.saturating_add(table) > self.bytes.len() {
+            return Err(FormatError::Truncated {
+                what: "track table",
+                needed: self.at.saturating_add(table),
+                got: self.bytes.len(),
+            });
+        }
+        Ok(name)
+    }
 }
 
 pub(crate) fn invalid(what: impl Into<String>, reason: impl Into<String>) -> FormatError {
@@ -496,21 +523,7 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
             ),
         ));
     }
-    let name = r.take(name_len, "name")?;
-    let name = std::str::from_utf8(name)
-        .map_err(|_| invalid("name", "not UTF-8"))?
-        .to_string();
-    r.take((4 - name_len % 4) % 4, "name padding")?;
-    let table = track_count
-        .checked_mul(TRACK_ENTRY)
-        .ok_or_else(|| invalid("track count", track_count.to_string()))?;
-    if r.at.saturating_add(table) > bytes.len() {
-        return Err(FormatError::Truncated {
-            what: "track table",
-            needed: r.at.saturating_add(table),
-            got: bytes.len(),
-        });
-    }
+    let name = r.name_and_track_room(name_len, track_count, TRACK_ENTRY)?;
     let mut tracks = Vec::with_capacity(track_count);
     for i in 0..track_count {
         let e = r.take(4, "track table")?;

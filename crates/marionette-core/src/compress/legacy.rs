@@ -63,21 +63,7 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Vec<u8>, FormatError> {
             format!("{data_len} bytes, below the padding"),
         ));
     }
-    let name = r.take(name_len, "name")?;
-    let name = std::str::from_utf8(name)
-        .map_err(|_| invalid("name", "not UTF-8"))?
-        .to_string();
-    r.take((4 - name_len % 4) % 4, "name padding")?;
-    let table = track_count
-        .checked_mul(TRACK_ENTRY)
-        .ok_or_else(|| invalid("track count", track_count.to_string()))?;
-    if r.at.saturating_add(table) > bytes.len() {
-        return Err(FormatError::Truncated {
-            what: "track table",
-            needed: r.at.saturating_add(table),
-            got: bytes.len(),
-        });
-    }
+    let name = r.name_and_track_room(name_len, track_count, TRACK_ENTRY)?;
     let mut tracks = Vec::with_capacity(track_count);
     for i in 0..track_count {
         let e = r.take(4, "track table")?;

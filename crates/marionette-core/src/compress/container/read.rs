@@ -67,27 +67,45 @@ fn read_v1(mut r: Reader<'_>) -> Result<CompressedAsset, ContainerError> {
     let buffer_at = r.at;
     let buf = r.take(len, "clip buffer")?;
     r.end()?;
-    let clip = buffer(buf, buffer_at)?;
+    let clip = ContainerClip {
+        name,
+        max_error_cm,
+        p99_error_cm,
+        raw_bytes,
+        source_key_bytes: None,
+        clip: buffer(buf, buffer_at)?,
+    };
+    let info = info(source_format, (shell, threshold, units));
+    let slots = (morph_slots, rest_weights);
+    assemble(skeleton, slots, info, vec![clip], (slots_at, &[buffer_at]))
+}
+
+fn info(source_format: String, (shell, threshold, units): (f32, f32, f32)) -> ContainerInfo {
+    ContainerInfo {
+        source_format,
+        shell_distance_cm: shell,
+        error_threshold_cm: threshold,
+        units_per_cm: units,
+    }
+}
+
+/// The asset from its parts, checked (`at`: the morph slots' and buffers' offsets, for
+/// errors).
+fn assemble(
+    skeleton: Skeleton,
+    (morph_slots, rest_weights): (Vec<MorphSlot>, Vec<f32>),
+    info: ContainerInfo,
+    clips: Vec<ContainerClip>,
+    (slots_at, buffers_at): (usize, &[usize]),
+) -> Result<CompressedAsset, ContainerError> {
     let asset = CompressedAsset {
         skeleton,
         morph_slots,
         rest_weights,
-        info: ContainerInfo {
-            source_format,
-            shell_distance_cm: shell,
-            error_threshold_cm: threshold,
-            units_per_cm: units,
-        },
-        clips: vec![ContainerClip {
-            name,
-            max_error_cm,
-            p99_error_cm,
-            raw_bytes,
-            source_key_bytes: None,
-            clip,
-        }],
+        info,
+        clips,
     };
-    asset.check(slots_at, &[buffer_at])?;
+    asset.check(slots_at, buffers_at)?;
     Ok(asset)
 }
 
@@ -168,20 +186,9 @@ fn read_v2(mut r: Reader<'_>) -> Result<CompressedAsset, ContainerError> {
         buffers_at.push(offset);
     }
     r.end()?;
-    let asset = CompressedAsset {
-        skeleton,
-        morph_slots,
-        rest_weights,
-        info: ContainerInfo {
-            source_format,
-            shell_distance_cm: shell,
-            error_threshold_cm: threshold,
-            units_per_cm: units,
-        },
-        clips,
-    };
-    asset.check(slots_at, &buffers_at)?;
-    Ok(asset)
+    let info = info(source_format, (shell, threshold, units));
+    let slots = (morph_slots, rest_weights);
+    assemble(skeleton, slots, info, clips, (slots_at, &buffers_at))
 }
 
 fn buffer(buf: &[u8], at: usize) -> Result<CompressedClip, ContainerError> {
