@@ -114,6 +114,10 @@ const MAX_LATTICE_HZ: u32 = 240;
 const RESAMPLING_SHARE: f32 = 0.25;
 /// Most doublings of the grid rate.
 const MAX_DOUBLINGS: u32 = 9;
+/// Most joint transforms a doubled grid may sample (its samples and evaluation times, every
+/// joint): 2^22, about 200 MB, so that refining the grid of a long or hostile clip stays far
+/// below the memory the clip itself justifies.
+const MAX_DOUBLED_GRID_POSES: u64 = 1 << 22;
 /// Pairs whose resampling error alone exceeds this share of the threshold cannot be repaired
 /// by spending bits (a STEP key off every grid the search tried): they are reported, not
 /// targeted.
@@ -1405,6 +1409,11 @@ pub fn compress(
         let Ok(frames) = frames_for(clip, candidate) else {
             break;
         };
+        // Samples, three evaluation times between each two and four around each raw key.
+        let times = 4 * frames as u64 + 1 + 4 * keys.len() as u64;
+        if times.saturating_mul(skeleton.joint_count() as u64) > MAX_DOUBLED_GRID_POSES {
+            break;
+        }
         let finer = build_grid(clip, skeleton, frames, candidate, &keys)?;
         let (finer_inputs, finer_deepest) = track_inputs(clip, skeleton, &finer, settings);
         let finer_floor = resampling_errors(skeleton, &finer, &finer_inputs, shell_units);
