@@ -307,6 +307,31 @@ impl Reader<'_> {
         Ok(f32::from_bits(self.u32(what)?))
     }
 
+    /// `count` weight-track entries (slot, width, data offset; the same in every version),
+    /// after checking that they fit in the buffer.
+    pub(crate) fn weight_table(
+        &mut self,
+        count: usize,
+    ) -> Result<Vec<WeightTrackDesc>, FormatError> {
+        let table = count.checked_mul(WEIGHT_ENTRY);
+        if table.is_none_or(|w| self.at.saturating_add(w) > self.bytes.len()) {
+            return Err(FormatError::Truncated {
+                what: "weight table",
+                needed: self.at.saturating_add(table.unwrap_or(usize::MAX)),
+                got: self.bytes.len(),
+            });
+        }
+        let mut weights = Vec::with_capacity(count);
+        for _ in 0..count {
+            weights.push(WeightTrackDesc {
+                slot: self.u32("weight table")?,
+                width: self.u32("weight table")?,
+                data_offset: self.u32("weight table")?,
+            });
+        }
+        Ok(weights)
+    }
+
     /// The clip name (`name_len` UTF-8 bytes, padded to 4), after checking that the
     /// `track_count` entries of `entry_bytes` that follow fit in the buffer (before anything
     /// is allocated for them).
@@ -604,22 +629,7 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
             key_offset,
         });
     }
-    let weight_table = weight_count.checked_mul(WEIGHT_ENTRY);
-    if weight_table.is_none_or(|w| r.at.saturating_add(w) > bytes.len()) {
-        return Err(FormatError::Truncated {
-            what: "weight table",
-            needed: r.at.saturating_add(weight_table.unwrap_or(usize::MAX)),
-            got: bytes.len(),
-        });
-    }
-    let mut weights = Vec::with_capacity(weight_count);
-    for _ in 0..weight_count {
-        weights.push(WeightTrackDesc {
-            slot: r.u32("weight table")?,
-            width: r.u32("weight table")?,
-            data_offset: r.u32("weight table")?,
-        });
-    }
+    let weights = r.weight_table(weight_count)?;
     let segment_table = r.at;
     r.take(4 * segment_total as usize, "segment table")?;
     let data_start = r.at;

@@ -175,22 +175,7 @@ pub(crate) fn read(bytes: &[u8]) -> Result<Vec<u8>, FormatError> {
             data_offset,
         });
     }
-    let weight_table = weight_count.checked_mul(12);
-    if weight_table.is_none_or(|w| r.at.saturating_add(w) > bytes.len()) {
-        return Err(FormatError::Truncated {
-            what: "weight table",
-            needed: r.at.saturating_add(weight_table.unwrap_or(usize::MAX)),
-            got: bytes.len(),
-        });
-    }
-    let mut weights = Vec::with_capacity(weight_count);
-    for _ in 0..weight_count {
-        weights.push(WeightTrackDesc {
-            slot: r.u32("weight table")?,
-            width: r.u32("weight table")?,
-            data_offset: r.u32("weight table")?,
-        });
-    }
+    let weights = r.weight_table(weight_count)?;
     check_weights(&weights, n, data_len)?;
     let data_start = r.at;
     r.take(data_len, "data block")?;

@@ -302,6 +302,18 @@ impl CompressedAsset {
         info: ContainerInfo,
         clips: Vec<ContainerClip>,
     ) -> Result<CompressedAsset, ContainerError> {
+        Self::checked(skeleton, (morph_slots, rest_weights), info, clips, (0, &[]))
+    }
+
+    /// The asset from its parts, checked; `at` gives the morph slots' and the buffers'
+    /// byte offsets that errors name (0 and none for an asset built in memory).
+    pub(crate) fn checked(
+        skeleton: Skeleton,
+        (morph_slots, rest_weights): (Vec<MorphSlot>, Vec<f32>),
+        info: ContainerInfo,
+        clips: Vec<ContainerClip>,
+        (slots_at, buffers_at): (usize, &[usize]),
+    ) -> Result<CompressedAsset, ContainerError> {
         let asset = CompressedAsset {
             skeleton,
             morph_slots,
@@ -309,7 +321,7 @@ impl CompressedAsset {
             info,
             clips,
         };
-        asset.check(0, &[])?;
+        asset.check(slots_at, buffers_at)?;
         Ok(asset)
     }
 

@@ -77,7 +77,7 @@ fn read_v1(mut r: Reader<'_>) -> Result<CompressedAsset, ContainerError> {
     };
     let info = info(source_format, (shell, threshold, units));
     let slots = (morph_slots, rest_weights);
-    assemble(skeleton, slots, info, vec![clip], (slots_at, &[buffer_at]))
+    CompressedAsset::checked(skeleton, slots, info, vec![clip], (slots_at, &[buffer_at]))
 }
 
 fn info(source_format: String, (shell, threshold, units): (f32, f32, f32)) -> ContainerInfo {
@@ -87,26 +87,6 @@ fn info(source_format: String, (shell, threshold, units): (f32, f32, f32)) -> Co
         error_threshold_cm: threshold,
         units_per_cm: units,
     }
-}
-
-/// The asset from its parts, checked (`at`: the morph slots' and buffers' offsets, for
-/// errors).
-fn assemble(
-    skeleton: Skeleton,
-    (morph_slots, rest_weights): (Vec<MorphSlot>, Vec<f32>),
-    info: ContainerInfo,
-    clips: Vec<ContainerClip>,
-    (slots_at, buffers_at): (usize, &[usize]),
-) -> Result<CompressedAsset, ContainerError> {
-    let asset = CompressedAsset {
-        skeleton,
-        morph_slots,
-        rest_weights,
-        info,
-        clips,
-    };
-    asset.check(slots_at, buffers_at)?;
-    Ok(asset)
 }
 
 /// Version 2: shared tables, a clip table, then the aligned buffers.
@@ -188,7 +168,7 @@ fn read_v2(mut r: Reader<'_>) -> Result<CompressedAsset, ContainerError> {
     r.end()?;
     let info = info(source_format, (shell, threshold, units));
     let slots = (morph_slots, rest_weights);
-    assemble(skeleton, slots, info, clips, (slots_at, &buffers_at))
+    CompressedAsset::checked(skeleton, slots, info, clips, (slots_at, &buffers_at))
 }
 
 fn buffer(buf: &[u8], at: usize) -> Result<CompressedClip, ContainerError> {
