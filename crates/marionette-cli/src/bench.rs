@@ -741,14 +741,18 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
     }
     let c = &report.compressed;
     println!(
-        "  compressed clip: {} bytes ({} as SoaClip), max error {:.4} cm; sampled in place: forward {:.0} ns, \
-         random {:.0} ns (SoaClip forward {:.0} ns)",
+        "  compressed clip: {} bytes ({} as SoaClip), max error {:.4} cm; sampled in place (cursor {} B): \
+         forward {:.0} ns, random {:.0} ns (scalar reference {:.0} / {:.0} ns; SoaClip {:.0} / {:.0} ns)",
         c.clip_bytes,
         c.uncompressed_clip_bytes,
         c.max_error_cm,
+        c.cursor_bytes,
         c.sample_forward_ns,
         c.sample_random_ns,
-        c.uncompressed_forward_ns
+        c.reference_forward_ns,
+        c.reference_random_ns,
+        c.uncompressed_forward_ns,
+        c.uncompressed_random_ns
     );
     for r in &c.crowd {
         println!(

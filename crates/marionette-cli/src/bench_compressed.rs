@@ -3,15 +3,20 @@
 //! clips.
 //!
 //! - `sample_forward_ns` / `sample_random_ns`: one clip, compressed with ACL's defaults in the
-//!   asset's units, sampled by `DecompressionJob` (every joint, caller-owned pose), 1/60 s
-//!   apart or at pseudo-random times; `uncompressed_forward_ns` is the `SoaClip` sampler on
-//!   the same clip in the same run, for the ratio.
+//!   asset's units, sampled in place by `CompressedSampler` (the shipped path: every joint
+//!   into a caller-owned SoA pose, one cursor per playing instance), 1/60 s apart or at
+//!   pseudo-random times; `reference_*_ns` the scalar `DecompressionJob` on the same clip;
+//!   `uncompressed_*_ns` the `SoaClip` sampler on the same clip in the same run, for the
+//!   ratios.
 //! - `crowd`: characters each playing one of `--distinct-clips` different clips (variants of
 //!   the clip shifted in time, so no two share keys), only sampling — the stage whose memory
-//!   traffic the clip format decides — at 60 Hz, ms per frame, compressed clips, `SoaClip`s
-//!   and 16-bit `SoaClip`s side by side.
+//!   traffic the clip format decides — at 60 Hz, ms per frame, compressed clips (through
+//!   `CompressedSampler`), `SoaClip`s and 16-bit `SoaClip`s side by side.
 
-use marionette_core::compress::{compress, CompressedClip, CompressionSettings, DecompressionJob};
+use marionette_core::compress::{
+    compress, CompressedClip, CompressedCursor, CompressedSampler, CompressionSettings,
+    DecompressionJob,
+};
 use marionette_core::soa::{sample_soa, SoaClip, SoaCursor, SoaTransform};
 use marionette_core::{
     Clip, Interpolation, Model, RotationTrack, SamplingContext, SamplingJob, Transform, Vec3Track,
@@ -29,10 +34,18 @@ pub struct CompressedBlock {
     pub uncompressed_clip_bytes: usize,
     /// Largest error the compressor measured, cm (ACL's metric).
     pub max_error_cm: f32,
+    /// Bytes of one playing instance's cursor (`CompressedCursor`), beside the 4 of a
+    /// `SoaCursor`.
+    pub cursor_bytes: usize,
+    /// `CompressedSampler` (the shipped path), forward at 60 Hz and at random times.
     pub sample_forward_ns: f64,
     pub sample_random_ns: f64,
-    /// The `SoaClip` sampler, forward, same clip and run.
+    /// `DecompressionJob` (the scalar reference), same clip and run.
+    pub reference_forward_ns: f64,
+    pub reference_random_ns: f64,
+    /// The `SoaClip` sampler, forward and at random times, same clip and run.
     pub uncompressed_forward_ns: f64,
+    pub uncompressed_random_ns: f64,
     /// Distinct clips the crowd plays.
     pub distinct_clips: usize,
     /// Their total bytes, compressed, as `SoaClip`s, and as `SoaClip`s with 16-bit keys
@@ -47,7 +60,7 @@ pub struct CompressedBlock {
 pub struct CompressedCrowdRow {
     pub characters: usize,
     pub threads: usize,
-    /// Sampling every character's clip, compressed, ms per frame.
+    /// Sampling every character's clip, compressed (`CompressedSampler`), ms per frame.
     pub compressed_ms_per_frame: f64,
     /// The same with the clips as `SoaClip`s.
     pub uncompressed_ms_per_frame: f64,
@@ -195,21 +208,41 @@ pub fn compressed_block(
         .expect("sizes from the model");
     };
     let mut t = 0.0f32;
-    let sample_forward_ns = median_ns(&mut || {
+    let reference_forward_ns = median_ns(&mut || {
         advance(&mut t, duration);
         sample(&compressed, black_box(t), &mut local, &mut weights);
     });
+    let random = |seed: &mut u32| {
+        *seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+        (*seed >> 8) as f32 / (1u32 << 24) as f32 * duration
+    };
     let mut seed = 0x9E37_79B9u32;
-    let sample_random_ns = median_ns(&mut || {
-        seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-        let t = (seed >> 8) as f32 / (1u32 << 24) as f32 * duration;
+    let reference_random_ns = median_ns(&mut || {
+        let t = random(&mut seed);
         sample(&compressed, black_box(t), &mut local, &mut weights);
     });
+    let sampler =
+        CompressedSampler::new(&compressed, model.rest_local()).map_err(|e| e.to_string())?;
     let mut soa_pose = vec![SoaTransform::IDENTITY; soa.group_count()];
+    let mut ccursor = sampler.cursor();
+    let cursor_bytes = ccursor.size_bytes();
+    let mut t = 0.0f32;
+    let sample_forward_ns = median_ns(&mut || {
+        advance(&mut t, duration);
+        sampler.sample(&mut ccursor, black_box(t), &mut soa_pose);
+    });
+    let sample_random_ns = median_ns(&mut || {
+        let t = random(&mut seed);
+        sampler.sample(&mut ccursor, black_box(t), &mut soa_pose);
+    });
     let mut cursor = SoaCursor::default();
     let mut t = 0.0f32;
     let uncompressed_forward_ns = median_ns(&mut || {
         advance(&mut t, a.duration);
+        sample_soa(&soa, &mut cursor, black_box(t), &mut soa_pose);
+    });
+    let uncompressed_random_ns = median_ns(&mut || {
+        let t = random(&mut seed);
         sample_soa(&soa, &mut cursor, black_box(t), &mut soa_pose);
     });
 
@@ -233,31 +266,31 @@ pub fn compressed_block(
             .map_err(|e| e.to_string())?;
         for &count in characters {
             let start = |i: usize| ((i as f32 * 0.618_034).fract()) * duration;
-            let mut packed: Vec<Character<Transform>> = (0..count)
-                .map(|i| Character {
-                    clip: i % n,
-                    time: start(i),
-                    pose: model.rest_local().to_vec(),
+            let samplers: Vec<CompressedSampler> = variants
+                .iter()
+                .map(|v| CompressedSampler::new(&v.0, model.rest_local()))
+                .collect::<Result<_, _>>()
+                .map_err(|e| e.to_string())?;
+            let mut packed: Vec<(Character<SoaTransform>, CompressedCursor)> = (0..count)
+                .map(|i| {
+                    let s = &samplers[i % n];
+                    (
+                        Character {
+                            clip: i % n,
+                            time: start(i),
+                            pose: vec![SoaTransform::IDENTITY; s.group_count()],
+                        },
+                        s.cursor(),
+                    )
                 })
                 .collect();
             let compressed_ms = pool.install(|| {
                 median_ms(count, || {
-                    packed.par_iter_mut().for_each_init(
-                        || model.rest_weights().to_vec(),
-                        |w, c| {
-                            let clip = &variants[c.clip].0;
-                            advance(&mut c.time, clip.duration_secs());
-                            DecompressionJob {
-                                clip,
-                                time: c.time,
-                                local: &mut c.pose,
-                                weights: w,
-                                weight_offsets: offsets,
-                            }
-                            .run()
-                            .expect("sizes from the model");
-                        },
-                    );
+                    packed.par_iter_mut().for_each(|(c, cursor)| {
+                        let s = &samplers[c.clip];
+                        advance(&mut c.time, s.clip().duration_secs());
+                        s.sample(cursor, c.time, &mut c.pose);
+                    });
                 })
             });
             drop(packed);
@@ -302,9 +335,13 @@ pub fn compressed_block(
         clip_bytes: compressed.size_bytes(),
         uncompressed_clip_bytes: soa.size_bytes(),
         max_error_cm: report.error.max_cm,
+        cursor_bytes,
         sample_forward_ns,
         sample_random_ns,
+        reference_forward_ns,
+        reference_random_ns,
         uncompressed_forward_ns,
+        uncompressed_random_ns,
         distinct_clips: n,
         crowd_clip_bytes: variants.iter().map(|v| v.0.size_bytes()).sum(),
         crowd_uncompressed_clip_bytes: variants.iter().map(|v| v.1.size_bytes()).sum(),

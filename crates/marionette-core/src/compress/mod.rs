@@ -67,6 +67,7 @@ mod buffer;
 mod container;
 mod encode;
 mod legacy;
+mod sampler;
 mod units;
 pub(crate) use encode::{shell, vertex_error};
 #[cfg(test)]
@@ -82,6 +83,7 @@ pub use encode::{
     compress, measure_error, CompressionReport, ErrorEvaluator, ErrorStats, MAX_SAMPLES,
     SEGMENT_SAMPLES,
 };
+pub use sampler::{CompressedCursor, CompressedSampler, CompressedSamplingJob};
 pub use units::{guess_units, UnitGuess, ASSUMED_FIGURE_CM, UNIT_CONVENTIONS};
 
 use crate::local_to_model::{check_len, JobError};
@@ -637,19 +639,42 @@ pub(crate) fn component_bits(
         None => desc.extent,
     };
     let widest = e[0].max(e[1]).max(e[2]);
-    let shifts = e.map(|x| {
-        if x <= 0.0 {
-            return 32;
-        }
-        // Doubling is exact in f32: the same shift on every machine.
-        let (mut k, mut y) = (0u32, x * 2.0);
-        while k < 32 && y <= widest {
-            k += 1;
-            y *= 2.0;
-        }
-        k
-    });
+    let shifts = e.map(|x| halvings(x, widest));
     shifts.map(|sh| bits.saturating_sub(sh.min(255) as u8))
+}
+
+/// How many times `x` doubles and stays at or under `widest` (0–32; 32 for `x ≤ 0`): the
+/// count of `j` in 1..=32 with `x · 2^j ≤ widest`. Doubling is exact in f32, so this is the
+/// same number on every machine; read from the exponents for normal numbers (the loop
+/// [`halvings_by_doubling`] is the reference and handles the rest).
+#[inline]
+pub(crate) fn halvings(x: f32, widest: f32) -> u32 {
+    if x <= 0.0 {
+        return 32;
+    }
+    if !(x.is_normal() && widest.is_normal() && widest > 0.0) {
+        return halvings_by_doubling(x, widest);
+    }
+    let (bx, bw) = (x.to_bits(), widest.to_bits());
+    let (ex, ew) = ((bx >> 23) as i32, (bw >> 23) as i32);
+    let (mx, mw) = (bx & 0x7F_FFFF, bw & 0x7F_FFFF);
+    // x · 2^j ≤ widest ⇔ (ex + j, mx) ≤ (ew, mw); `x · 2^j` overflows to infinity (never ≤
+    // widest) past exponent 254, which `ew ≤ 254` already excludes.
+    let j = ew - ex - i32::from(mx > mw);
+    j.clamp(0, 32) as u32
+}
+
+/// The reference of [`halvings`]: doubling `x` until it passes `widest`.
+pub(crate) fn halvings_by_doubling(x: f32, widest: f32) -> u32 {
+    if x <= 0.0 {
+        return 32;
+    }
+    let (mut k, mut y) = (0u32, x * 2.0);
+    while k < 32 && y <= widest {
+        k += 1;
+        y *= 2.0;
+    }
+    k
 }
 
 /// Bytes of `keys` keys with `comp_bits` (or raw).
@@ -664,6 +689,18 @@ pub(crate) fn key_bytes(kind: TrackKind, bits: u8, comp_bits: [u8; 3], keys: u32
 }
 
 impl SegKeys {
+    /// A placeholder before any header is read (one key, no bits).
+    pub(crate) const EMPTY: SegKeys = SegKeys {
+        bits: 0,
+        comp_bits: [0; 3],
+        adaptive: false,
+        stride: 1,
+        range: None,
+        key_count: 1,
+        keys_at: 0,
+        end: 0,
+    };
+
     /// Reads the header at `at` (validated when the buffer was read).
     #[inline]
     pub(crate) fn parse(desc: &TrackDesc, data: &[u8], at: usize, seg: &Segment) -> SegKeys {
@@ -943,6 +980,44 @@ mod unit_tests {
             ..s
         };
         assert!(!bad.is_valid());
+    }
+
+    #[test]
+    fn halvings_from_the_exponents_equal_the_doubling_loop() {
+        let mut seed = 17u32;
+        let mut next = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            seed
+        };
+        let special = [
+            0.0f32,
+            -1.0,
+            1e-40,
+            f32::MIN_POSITIVE,
+            1.0,
+            2.0,
+            3.0,
+            0.5,
+            f32::MAX,
+            1e30,
+            1e-30,
+        ];
+        for &x in &special {
+            for &w in &special {
+                assert_eq!(halvings(x, w), halvings_by_doubling(x, w), "{x} {w}");
+            }
+        }
+        for _ in 0..200_000 {
+            // Random bit patterns of positive finite floats, and near-equal pairs.
+            let x = f32::from_bits(next() & 0x7F7F_FFFF);
+            let w = if next() % 4 == 0 {
+                f32::from_bits(x.to_bits().wrapping_add(next() % 5).min(0x7F7F_FFFF))
+                    * [1.0, 2.0, 4.0, 0.5][(next() % 4) as usize]
+            } else {
+                f32::from_bits(next() & 0x7F7F_FFFF)
+            };
+            assert_eq!(halvings(x, w), halvings_by_doubling(x, w), "{x} {w}");
+        }
     }
 
     #[test]

@@ -45,6 +45,7 @@ pub use clip::{
     SoaClip, SoaClipError, SoaCursor, CUBIC_TOLERANCE, MAX_CUBIC_PIECES, MAX_SOA_BYTES,
     MAX_SOA_SAMPLES,
 };
+pub(crate) use clip::{NLERP_COS, POLY_COS};
 pub use layers::{
     accumulate_soa, additive_soa, finish_accum_soa, lerp_weights, override_soa, soa_mask, SoaAccum,
 };
@@ -54,5 +55,6 @@ pub use palette::{
 };
 pub use pose::{from_soa, group_count, to_soa, SoaQuat, SoaTransform, SoaVec3, LANES};
 pub use quantize::QuantizationReport;
+pub(crate) use sample::{nlerp4, polynomial_slerp4, trigonometric_slerp4, SlerpCoefficients};
 pub use sample::{sample_soa, sample_soa_reference, SoaSamplingJob};
 pub use simd_level::SimdLevel;

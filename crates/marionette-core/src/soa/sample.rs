@@ -52,7 +52,7 @@ impl SoaSamplingJob<'_> {
 /// Eberly's per-term coefficients `U[i]·t² − V[i]` for `t = α` and `t = 1 − α`, computed once
 /// per sampled time: every group interpolates with the same fraction (STEP lanes, which
 /// hold, take the nlerp form and do not use them).
-struct SlerpCoefficients {
+pub(crate) struct SlerpCoefficients {
     alpha: Vec4,
     one_minus: Vec4,
     for_alpha: [Vec4; 8],
@@ -71,6 +71,20 @@ impl SlerpCoefficients {
             for_one_minus: std::array::from_fn(|i| Vec4::splat(U[i] * b2 - V[i])),
         }
     }
+
+    /// The coefficients of a fraction per lane (the same arithmetic on each lane as
+    /// [`SlerpCoefficients::new`] on one fraction).
+    #[inline(always)]
+    pub(crate) fn lanes(alpha: Vec4) -> Self {
+        let one_minus = Vec4::ONE - alpha;
+        let (a2, b2) = (alpha * alpha, one_minus * one_minus);
+        SlerpCoefficients {
+            alpha,
+            one_minus,
+            for_alpha: std::array::from_fn(|i| Vec4::splat(U[i]) * a2 - Vec4::splat(V[i])),
+            for_one_minus: std::array::from_fn(|i| Vec4::splat(U[i]) * b2 - Vec4::splat(V[i])),
+        }
+    }
 }
 
 /// `sin(t·θ) / sin θ` per lane for `cos θ = x` (`xm1 = x − 1`), from the coefficients of
@@ -86,7 +100,7 @@ fn eberly_weight4(t: Vec4, coefficients: &[Vec4; 8], xm1: Vec4) -> Vec4 {
 
 /// Normalized lerp of four quaternions (`a + (b − a)·α`, then `· 1/|q|`).
 #[inline(always)]
-fn nlerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
+pub(crate) fn nlerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
     let q = SoaQuat {
         x: a.x + (b.x - a.x) * alpha,
         y: a.y + (b.y - a.y) * alpha,
@@ -105,7 +119,12 @@ fn nlerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
 
 /// `slerp_shortest` on four lanes whose cosines are all ≥ 1/√2 (keys in one hemisphere).
 #[inline(always)]
-fn polynomial_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4, k: &SlerpCoefficients) -> SoaQuat {
+pub(crate) fn polynomial_slerp4(
+    a: &SoaQuat,
+    b: &SoaQuat,
+    alpha: Vec4,
+    k: &SlerpCoefficients,
+) -> SoaQuat {
     let d = a.dot(b);
     // Lanes that hold (STEP, or exactly on a sample) take the nlerp form too: it returns `a`.
     let near = d.cmpgt(Vec4::splat(super::clip::NLERP_COS)) | alpha.cmpeq(Vec4::ZERO);
@@ -134,7 +153,7 @@ fn polynomial_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4, k: &SlerpCoefficient
 
 /// Trigonometric slerp, lane by lane (keys more than 90° apart: rare in sampled motion).
 #[cold]
-fn trigonometric_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
+pub(crate) fn trigonometric_slerp4(a: &SoaQuat, b: &SoaQuat, alpha: Vec4) -> SoaQuat {
     let mut out = *a;
     for i in 0..LANES {
         out.set_lane(i, slerp_shortest(a.lane(i), b.lane(i), alpha[i]));
