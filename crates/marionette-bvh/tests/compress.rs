@@ -195,3 +195,50 @@ fn other_takes_stay_within_the_error_at_random_times() {
         );
     }
 }
+
+/// The shipped SoA sampler (`CompressedSampler`) against the scalar reference on a 120 Hz
+/// mocap take: forward at 60 Hz, backward at 50 Hz and at random times through one cursor;
+/// 2e-6 per quaternion component, 1e-6 relative per vector component.
+#[test]
+fn soa_sampler_matches_the_reference_on_a_mocap_take() {
+    use marionette_core::compress::CompressedSampler;
+    use marionette_core::soa::{from_soa, SoaTransform};
+    let f = fixture();
+    let c = &f.compressed;
+    let rest = f.model.rest_local();
+    let sampler = CompressedSampler::new(c, rest).unwrap();
+    let mut cursor = sampler.cursor();
+    let mut soa = vec![SoaTransform::IDENTITY; sampler.group_count()];
+    let mut got = rest.to_vec();
+    let d = c.duration_secs();
+    let mut seed = 5u32;
+    let times = (0..(d * 60.0) as usize)
+        .map(|i| i as f32 / 60.0)
+        .chain((0..(d * 50.0) as usize).map(|i| d - i as f32 / 50.0))
+        .chain((0..500).map(|_| {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1u32 << 24) as f32 * d
+        }));
+    for t in times {
+        sampler.sample(&mut cursor, t, &mut soa);
+        from_soa(&soa, &mut got);
+        let mut want = rest.to_vec();
+        DecompressionJob {
+            clip: c,
+            time: t,
+            local: &mut want,
+            weights: &mut [],
+            weight_offsets: &[],
+        }
+        .run()
+        .unwrap();
+        for (j, (g, w)) in got.iter().zip(&want).enumerate() {
+            let q = (glam::Vec4::from(g.rotation) - glam::Vec4::from(w.rotation))
+                .abs()
+                .max_element();
+            let scale = w.translation.abs().max_element().max(1.0);
+            let v = (g.translation - w.translation).abs().max_element() / scale;
+            assert!(q <= 2e-6 && v <= 1e-6, "t = {t}, joint {j}: {g:?} vs {w:?}");
+        }
+    }
+}

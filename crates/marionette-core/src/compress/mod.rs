@@ -66,6 +66,7 @@
 mod buffer;
 mod container;
 mod encode;
+mod lanes;
 mod legacy;
 mod sampler;
 mod units;

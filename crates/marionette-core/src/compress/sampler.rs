@@ -6,17 +6,18 @@
 //! its keys. Each playing instance keeps a [`CompressedCursor`]: the parsed headers of the
 //! current segment and, per animated channel of each group of four joints, the two decoded
 //! keys around the last sampled time (as ozz's sampling context does). A sample then
-//! interpolates those keys with the SoA kernels of [`crate::soa`]; keys are decoded only
-//! where the time has passed one (forward playback decodes one new key per track as it
-//! passes it, and reuses the other), a segment's headers only when the time enters it.
+//! interpolates those keys with the SoA kernels of [`crate::soa`]; keys are decoded, four
+//! lanes at a time (`lanes.rs`), only where the time has passed one (forward playback
+//! decodes the new later keys and reuses the earlier ones), a segment's headers only when
+//! the time enters it.
 //!
 //! [`DecompressionJob`](super::DecompressionJob) is the scalar reference: the tests hold this
 //! sampler to it within 1e-6 (the same decoded keys, fraction and slerp arithmetic; rotations
 //! may differ in the last bits where the reference returns a key without normalizing it).
 
+use super::lanes::{decode4, LaneConstants, LaneKeys, NO_KEY};
 use super::{
-    decode_key, sample_keyed, CompressedClip, SegKeys, Segment, TrackDesc, TrackFormat, TrackKind,
-    RAW_BITS, STEP_SNAP,
+    decode_key, sample_keyed, CompressedClip, SegKeys, Segment, TrackFormat, TrackKind, STEP_SNAP,
 };
 use crate::local_to_model::{check_len, JobError};
 use crate::soa::{
@@ -24,10 +25,7 @@ use crate::soa::{
     SoaQuat, SoaTransform, SoaVec3, LANES, NLERP_COS, POLY_COS,
 };
 use crate::transform::Transform;
-use glam::{BVec4A, Quat, Vec3, Vec4};
-
-/// Marks "no key decoded yet" in a cursor.
-const NO_KEY: u32 = u32::MAX;
+use glam::{BVec4A, Quat, Vec4};
 
 /// How one rotation channel interpolates between its two cached keys (as `slerp_shortest`
 /// decides lane by lane: nlerp under ~3.6°, Eberly's polynomial up to 90°, else trigonometry).
@@ -51,21 +49,16 @@ struct ChannelSlot {
     /// Per lane: the segmented track driving it (index in `CompressedSampler::tracks`), or
     /// [`NO_KEY`].
     lanes: [u32; 4],
+    /// Range, basis and dropped component of the lanes' tracks.
+    constants: LaneConstants,
 }
 
-/// One lane's mask.
-const LANE: [BVec4A; 4] = [
-    BVec4A::from_array([true, false, false, false]),
-    BVec4A::from_array([false, true, false, false]),
-    BVec4A::from_array([false, false, true, false]),
-    BVec4A::from_array([false, false, false, true]),
-];
-
-/// A segmented track.
+/// A segmented track: where it is in the clip's track table and in the slots.
 #[derive(Clone, Copy, Debug)]
 struct SlotTrack {
-    /// Index in the clip's track table.
     track: u32,
+    slot: u32,
+    lane: u8,
 }
 
 /// A keyed track (the source's own keys): written lane by lane after the SoA channels.
@@ -109,149 +102,13 @@ impl Window {
     };
 }
 
-/// Per segmented track: its header in the current segment, the decoding it implies, and
-/// the earlier key's index.
-#[derive(Clone, Copy, Debug)]
-struct TrackState {
-    keys: SegKeys,
-    fast: FastKeys,
-    k0: u32,
-}
-
-/// A segment's quantized keys of one track, with the reference decoder's constants
-/// computed once per segment: a component decodes as `min + extent × (r_min + r_extent ×
-/// (q × inv + half))` — the reference's operations in its order (`half` is 0.5 for a 0-bit
-/// component, whose `q` is 0), so that the dropped rotation component, rebuilt from the
-/// others where it may be small and ill-conditioned, comes out with the same bits.
-#[derive(Clone, Copy, Debug)]
-struct FastKeys {
-    inv: Vec4,
-    half: Vec4,
-    r_min: Vec4,
-    r_extent: Vec4,
-    /// First key's bit position in the data block; bits per key.
-    bit0: u32,
-    per_key: u32,
-    /// Bit offsets of components 1 and 2 in a key, and each component's mask.
-    shift: [u32; 2],
-    mask: [u32; 3],
-    /// Raw `f32` keys or keys too wide for one 64-bit read: the reference decoder.
-    slow: bool,
-}
-
-impl FastKeys {
-    const EMPTY: FastKeys = FastKeys {
-        inv: Vec4::ZERO,
-        half: Vec4::ZERO,
-        r_min: Vec4::ZERO,
-        r_extent: Vec4::ONE,
-        bit0: 0,
-        per_key: 0,
-        shift: [0; 2],
-        mask: [0; 3],
-        slow: true,
-    };
-
-    fn new(keys: &SegKeys) -> FastKeys {
-        let cb = keys.comp_bits;
-        let per_key = cb.iter().map(|&b| b as u32).sum::<u32>();
-        if keys.bits == RAW_BITS || per_key > 57 {
-            return FastKeys::EMPTY;
-        }
-        let (mut inv, mut half, mut r_min, mut r_extent) =
-            ([0.0f32; 4], [0.0; 4], [0.0; 4], [1.0; 4]);
-        for c in 0..3 {
-            let b = cb[c] as u32;
-            if b == 0 {
-                half[c] = 0.5;
-            } else {
-                inv[c] = 1.0 / ((1u32 << b) - 1) as f32;
-            }
-            if let Some(r) = keys.range {
-                r_min[c] = r[c] as f32 / 255.0;
-                r_extent[c] = r[3 + c] as f32 / 255.0;
-            }
-        }
-        FastKeys {
-            inv: Vec4::from_array(inv),
-            half: Vec4::from_array(half),
-            r_min: Vec4::from_array(r_min),
-            r_extent: Vec4::from_array(r_extent),
-            bit0: (keys.keys_at * 8) as u32,
-            per_key,
-            shift: [cb[0] as u32, cb[0] as u32 + cb[1] as u32],
-            mask: cb.map(|b| if b == 0 { 0 } else { (1u32 << b) - 1 }),
-            slow: false,
-        }
-    }
-}
-
-/// Up to 8 bytes at `at`, little-endian, zeros past the end.
-#[inline(always)]
-fn read_u64(data: &[u8], at: usize) -> u64 {
-    match data.get(at..at + 8) {
-        Some(b) => u64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]),
-        None => {
-            let mut b = [0u8; 8];
-            let tail = data.get(at..).unwrap_or(&[]);
-            b[..tail.len().min(8)].copy_from_slice(&tail[..tail.len().min(8)]);
-            u64::from_le_bytes(b)
-        }
-    }
-}
-
-/// Key `k` of a track in the current segment (rotations as a unit quaternion's x, y, z,
-/// w): the reference [`decode_key`]'s value within a few ulps, without its divisions.
-#[inline(always)]
-fn fast_key(desc: &TrackDesc, state: &TrackState, data: &[u8], k: u32) -> Vec4 {
-    let f = &state.fast;
-    if f.slow {
-        return decode_key(desc, &state.keys, data, k);
-    }
-    let bit = f.bit0 as usize + (k * f.per_key) as usize;
-    let word = read_u64(data, bit >> 3) >> (bit & 7);
-    let q = [
-        (word as u32) & f.mask[0],
-        ((word >> f.shift[0]) as u32) & f.mask[1],
-        ((word >> f.shift[1]) as u32) & f.mask[2],
-    ];
-    let x = Vec4::new(q[0] as f32, q[1] as f32, q[2] as f32, 0.0) * f.inv + f.half;
-    // Without a sub-range `r_min + 1 × x` is `x` exactly.
-    let x = f.r_min + f.r_extent * x;
-    let min = Vec4::from_array(desc.min);
-    let ext = Vec3::from(desc.extent).extend(0.0);
-    let v = min + ext * x;
-    let v = if desc.basis != Quat::IDENTITY {
-        (desc.basis * v.truncate()).extend(0.0)
-    } else {
-        v
-    };
-    if desc.kind != TrackKind::Rotation {
-        return v.truncate().extend(0.0);
-    }
-    // The reference's expression, term by term.
-    let r = 1.0 - v.x * v.x - v.y * v.y - v.z * v.z;
-    let (v, w) = if r > 0.0 {
-        (v, r.sqrt())
-    } else {
-        // Outside the unit ball (quantization): the reference normalizes with w = 0.
-        (v / v.truncate().length(), 0.0)
-    };
-    match desc.dropped {
-        0 => Vec4::new(w, v.x, v.y, v.z),
-        1 => Vec4::new(v.x, w, v.y, v.z),
-        2 => Vec4::new(v.x, v.y, w, v.z),
-        _ => Vec4::new(v.x, v.y, v.z, w),
-    }
-}
-
 /// Sampling state of one playing instance of a [`CompressedSampler`]'s clip (made by
 /// [`CompressedSampler::cursor`]; about 250 bytes per animated channel of four joints).
 #[derive(Clone, Debug)]
 pub struct CompressedCursor {
     /// The clip this cursor follows: its buffer's address and checksum.
     owner: (usize, u32),
-    /// Segment whose headers `tracks` holds ([`NO_KEY`] before the first sample).
+    /// Segment whose headers `keys` holds ([`NO_KEY`] before the first sample).
     segment: u32,
     /// `next_first` holds the next segment's first keys (read once the position passes
     /// `next_from`, where the first track reaches its last key in the segment).
@@ -260,9 +117,15 @@ pub struct CompressedCursor {
     /// Segment-local positions `[lo, hi)` over which no track's earlier key changes.
     lo: f32,
     hi: f32,
-    tracks: Vec<TrackState>,
-    /// Per segmented track: the next segment's first key (the last key's right neighbour).
-    next_first: Vec<Vec4>,
+    /// Per segmented track: its header in the current segment (read by the reference
+    /// decoder for raw keys).
+    headers: Vec<SegKeys>,
+    /// The same for the next segment (once read).
+    next_headers: Vec<SegKeys>,
+    /// Per slot: the current segment's keys, the next segment's first keys, the two keys
+    /// around the last position, the rotation path.
+    keys: Vec<LaneKeys>,
+    next_first: Vec<[Vec4; 4]>,
     windows: Vec<Window>,
     paths: Vec<Path>,
 }
@@ -272,8 +135,9 @@ impl CompressedCursor {
     #[must_use]
     pub fn size_bytes(&self) -> usize {
         std::mem::size_of::<Self>()
-            + self.tracks.len() * std::mem::size_of::<TrackState>()
-            + self.next_first.len() * std::mem::size_of::<Vec4>()
+            + 2 * self.headers.len() * std::mem::size_of::<SegKeys>()
+            + self.keys.len() * std::mem::size_of::<LaneKeys>()
+            + self.next_first.len() * std::mem::size_of::<[Vec4; 4]>()
             + self.windows.len() * std::mem::size_of::<Window>()
             + self.paths.len() * std::mem::size_of::<Path>()
     }
@@ -322,6 +186,7 @@ impl<'a> CompressedSampler<'a> {
                             animated: BVec4A::FALSE,
                             step: BVec4A::FALSE,
                             lanes: [NO_KEY; 4],
+                            constants: LaneConstants::new([None; 4], channel == 0),
                         });
                         masks.push(([false; 4], [false; 4]));
                         slots.len() - 1
@@ -329,13 +194,21 @@ impl<'a> CompressedSampler<'a> {
                     masks[slot].0[lane] = true;
                     masks[slot].1[lane] = desc.step;
                     slots[slot].lanes[lane] = tracks.len() as u32;
-                    tracks.push(SlotTrack { track: i as u32 });
+                    tracks.push(SlotTrack {
+                        track: i as u32,
+                        slot: slot as u32,
+                        lane: lane as u8,
+                    });
                 }
             }
         }
         for (slot, (animated, step)) in slots.iter_mut().zip(masks) {
             slot.animated = BVec4A::from_array(animated);
             slot.step = BVec4A::from_array(step);
+            let descs = slot
+                .lanes
+                .map(|t| (t != NO_KEY).then(|| &clip.tracks[tracks[t as usize].track as usize]));
+            slot.constants = LaneConstants::new(descs, slot.channel == 0);
         }
         Ok(CompressedSampler {
             clip,
@@ -378,15 +251,10 @@ impl<'a> CompressedSampler<'a> {
             next_from: 0.0,
             lo: 0.0,
             hi: -1.0,
-            tracks: vec![
-                TrackState {
-                    keys: SegKeys::EMPTY,
-                    fast: FastKeys::EMPTY,
-                    k0: NO_KEY,
-                };
-                self.tracks.len()
-            ],
-            next_first: vec![Vec4::ZERO; self.tracks.len()],
+            headers: vec![SegKeys::EMPTY; self.tracks.len()],
+            next_headers: vec![SegKeys::EMPTY; self.tracks.len()],
+            keys: vec![LaneKeys::IDLE; self.slots.len()],
+            next_first: vec![[Vec4::ZERO; 4]; self.slots.len()],
             windows: vec![Window::EMPTY; self.slots.len()],
             paths: vec![Path::Nlerp; self.slots.len()],
         }
@@ -491,52 +359,57 @@ impl<'a> CompressedSampler<'a> {
     fn enter(&self, cursor: &mut CompressedCursor, s: u32, here: &Segment) {
         let clip = self.clip;
         let data = clip.data();
-        let mut a = clip.segment_offset(s);
-        for (t, state) in self.tracks.iter().zip(cursor.tracks.iter_mut()) {
-            let desc = &clip.tracks[t.track as usize];
-            let keys = SegKeys::parse(desc, data, a, here);
-            a = keys.end;
-            *state = TrackState {
-                keys,
-                fast: FastKeys::new(&keys),
-                k0: NO_KEY,
-            };
+        let mut at = clip.segment_offset(s);
+        let mut next_from = f32::INFINITY;
+        let ahead = cursor.next_ready && cursor.segment != NO_KEY && s == cursor.segment + 1;
+        if ahead {
+            std::mem::swap(&mut cursor.headers, &mut cursor.next_headers);
+        }
+        for (t, header) in self.tracks.iter().zip(cursor.headers.iter_mut()) {
+            if !ahead {
+                let desc = &clip.tracks[t.track as usize];
+                *header = SegKeys::parse(desc, data, at, here);
+                at = header.end;
+            }
+            let keys = *header;
+            cursor.keys[t.slot as usize].set_lane(t.lane as usize, &keys);
+            // A little early: the division that picks a key may round up to the last one.
+            next_from = next_from.min(((keys.key_count - 1) * keys.stride) as f32 - 1.0);
         }
         cursor.segment = s;
         cursor.next_ready = false;
-        // A little early: the division that picks a key may round up to the last one.
-        cursor.next_from = cursor
-            .tracks
-            .iter()
-            .map(|t| ((t.keys.key_count - 1) * t.keys.stride) as f32 - 1.0)
-            .fold(f32::INFINITY, f32::min);
+        cursor.next_from = next_from;
         cursor.lo = 0.0;
         cursor.hi = -1.0;
     }
 
-    /// Decodes the first key of every track in the segment after `s`.
+    /// Decodes the first key of every track in the segment after `s`, four lanes at once.
     #[cold]
     fn read_next(&self, cursor: &mut CompressedCursor, s: u32) {
         let clip = self.clip;
         let data = clip.data();
         let next = clip.segment(s + 1);
-        let mut b = clip.segment_offset(s + 1);
-        for (t, first) in self.tracks.iter().zip(cursor.next_first.iter_mut()) {
+        let mut at = clip.segment_offset(s + 1);
+        for (t, header) in self.tracks.iter().zip(cursor.next_headers.iter_mut()) {
             let desc = &clip.tracks[t.track as usize];
-            let keys = SegKeys::parse(desc, data, b, &next);
-            b = keys.end;
-            let state = TrackState {
-                keys,
-                fast: FastKeys::new(&keys),
-                k0: 0,
-            };
-            *first = fast_key(desc, &state, data, 0);
+            *header = SegKeys::parse(desc, data, at, &next);
+            at = header.end;
+        }
+        for (si, slot) in self.slots.iter().enumerate() {
+            let mut k = LaneKeys::IDLE;
+            for (lane, &t) in slot.lanes.iter().enumerate() {
+                if t != NO_KEY {
+                    k.set_lane(lane, &cursor.next_headers[t as usize]);
+                }
+            }
+            cursor.next_first[si] = self.decode(si, &k, &cursor.next_headers, data, [0; 4]);
         }
         cursor.next_ready = true;
     }
 
-    /// Brings every track's two keys to the ones around `offset` (segment-local), decoding
-    /// only keys it does not hold yet, and sets the range over which they stay valid.
+    /// Brings every slot's two keys to the ones around `offset` (segment-local), decoding
+    /// four lanes at once where any lane's bracket changed, and sets the range over which
+    /// they stay valid.
     fn locate(&self, cursor: &mut CompressedCursor, offset: f32, here: &Segment) {
         let clip = self.clip;
         let data = clip.data();
@@ -545,69 +418,74 @@ impl<'a> CompressedSampler<'a> {
         }
         let (mut lo, mut hi) = (0.0f32, f32::INFINITY);
         let mut touched = false;
-        let CompressedCursor {
-            tracks,
-            windows,
-            next_first,
-            ..
-        } = cursor;
-        for (slot, w) in self.slots.iter().zip(windows.iter_mut()) {
-            // The window is rebuilt in registers and stored whole: lane-wise stores followed
-            // by the sampler's vector loads would stall on store forwarding.
-            let (mut a, mut b, mut p0s, mut inv) = (w.a, w.b, w.p0, w.inv_span);
+        let last_sample = (here.owned - 1) as f32;
+        for (si, slot) in self.slots.iter().enumerate() {
+            let k = &mut cursor.keys[si];
+            let mut k0 = [0u32; 4];
             let mut changed = false;
-            for (lane, &ti) in slot.lanes.iter().enumerate() {
-                if ti == NO_KEY {
-                    continue;
-                }
-                let state = &mut tracks[ti as usize];
-                let (stride, key_count, old) = (state.keys.stride, state.keys.key_count, state.k0);
-                let k0 = ((offset / stride as f32) as u32).min(key_count - 1);
+            let mut all_forward = true;
+            let mut advanced = [false; 4];
+            let mut inner = [false; 4];
+            for lane in 0..4 {
+                let (stride, count) = (k.stride[lane], k.key_count[lane]);
+                let key = ((offset / stride as f32) as u32).min(count - 1);
+                k0[lane] = key;
                 // Valid while the earlier key stays k0: [k0·stride, (k0 + 1)·stride).
-                lo = lo.max((k0 * stride) as f32);
-                let inner = k0 + 1 < key_count;
-                if inner {
-                    hi = hi.min(((k0 + 1) * stride) as f32);
+                lo = lo.max((key * stride) as f32);
+                inner[lane] = key + 1 < count;
+                if inner[lane] {
+                    hi = hi.min(((key + 1) * stride) as f32);
                 }
-                if k0 == old {
-                    continue;
-                }
-                changed = true;
-                let m = LANE[lane];
-                let p0 = here.key_offset(k0, stride) as f32;
-                let desc = &clip.tracks[self.tracks[ti as usize].track as usize];
-                let ka = if old != NO_KEY && k0 == old + 1 {
-                    // Forward by one key: the later key becomes the earlier one.
-                    Vec4::new(b[0][lane], b[1][lane], b[2][lane], b[3][lane])
-                } else {
-                    fast_key(desc, state, data, k0)
-                };
-                let (kb, inv_span) = if inner {
-                    let p1 = here.key_offset(k0 + 1, stride) as f32;
-                    (fast_key(desc, state, data, k0 + 1), 1.0 / (p1 - p0))
+                let old = k.k0[lane];
+                changed |= key != old;
+                advanced[lane] = old != NO_KEY && key == old + 1;
+                all_forward &= key == old || advanced[lane];
+            }
+            if !changed {
+                continue;
+            }
+            touched = true;
+            let w = &cursor.windows[si];
+            // Forward by one key: the later keys become the earlier ones.
+            let a = if all_forward {
+                let m = BVec4A::from_array(advanced);
+                [0, 1, 2, 3].map(|c| Vec4::select(m, w.b[c], w.a[c]))
+            } else {
+                self.decode(si, k, &cursor.headers, data, k0)
+            };
+            let k1 = [0, 1, 2, 3].map(|l| if inner[l] { k0[l] + 1 } else { k0[l] });
+            let mut b = self.decode(si, k, &cursor.headers, data, k1);
+            let mut p0 = [0.0f32; 4];
+            let mut inv_span = [0.0f32; 4];
+            let mut outer = [false; 4];
+            for lane in 0..4 {
+                let stride = k.stride[lane];
+                let key_offset = |key: u32| ((key * stride) as f32).min(last_sample);
+                p0[lane] = key_offset(k0[lane]);
+                inv_span[lane] = if inner[lane] {
+                    1.0 / (key_offset(k0[lane] + 1) - p0[lane])
                 } else if !here.last {
-                    (next_first[ti as usize], 1.0 / (here.owned as f32 - p0))
+                    1.0 / (here.owned as f32 - p0[lane])
                 } else {
                     // The last key of the clip: hold it (the fraction is 0).
-                    (ka, 0.0)
+                    0.0
                 };
-                for c in 0..4 {
-                    a[c] = Vec4::select(m, Vec4::splat(ka[c]), a[c]);
-                    b[c] = Vec4::select(m, Vec4::splat(kb[c]), b[c]);
-                }
-                p0s = Vec4::select(m, Vec4::splat(p0), p0s);
-                inv = Vec4::select(m, Vec4::splat(inv_span), inv);
-                state.k0 = k0;
+                outer[lane] = !inner[lane];
             }
-            if changed {
-                touched = true;
-                *w = Window {
-                    a,
-                    b,
-                    p0: p0s,
-                    inv_span: inv,
-                };
+            let outer = BVec4A::from_array(outer);
+            let next = &cursor.next_first[si];
+            for c in 0..4 {
+                let beyond = if here.last { a[c] } else { next[c] };
+                b[c] = Vec4::select(outer, beyond, b[c]);
             }
+            k.k0 = k0;
+            let _ = slot;
+            cursor.windows[si] = Window {
+                a,
+                b,
+                p0: Vec4::from_array(p0),
+                inv_span: Vec4::from_array(inv_span),
+            };
         }
         if touched {
             for (slot, (w, path)) in self
@@ -633,6 +511,34 @@ impl<'a> CompressedSampler<'a> {
         }
         cursor.lo = lo;
         cursor.hi = hi;
+    }
+
+    /// Keys `key[lane]` of slot `si`'s lanes (slow lanes through the reference decoder).
+    #[inline(always)]
+    fn decode(
+        &self,
+        si: usize,
+        k: &LaneKeys,
+        headers: &[SegKeys],
+        data: &[u8],
+        key: [u32; 4],
+    ) -> [Vec4; 4] {
+        let slot = &self.slots[si];
+        let mut v = decode4(&slot.constants, k, data, key);
+        if k.slow.iter().any(|&s| s) {
+            for lane in 0..4 {
+                let t = slot.lanes[lane];
+                if t == NO_KEY || !k.slow[lane] {
+                    continue;
+                }
+                let desc = &self.clip.tracks[self.tracks[t as usize].track as usize];
+                let x = decode_key(desc, &headers[t as usize], data, key[lane]);
+                for (c, out) in v.iter_mut().enumerate() {
+                    out[lane] = x[c];
+                }
+            }
+        }
+        v
     }
 
     /// The clip's morph weights at `time` into `weights` laid out by `offsets` (as
