@@ -64,25 +64,26 @@ impl LaneConstants {
     }
 }
 
-/// One channel's keys in the current segment, per lane: where they are and the reference's
-/// constants (`x = q × inv + half`, then `r_min + r_extent × x`: `half` is 0.5 for a 0-bit
-/// component, whose `q` is 0; without a sub-range `r_min + 1 × x` is `x` exactly).
+/// One channel's keys in the current segment, per lane, compact (a cursor holds one per
+/// channel, so crowds read little): where the keys are, their bit counts, stride, count and
+/// sub-range. The reference's constants follow from them: `inv = 1 / (2^bits − 1)` (0 for
+/// a 0-bit component, which decodes as the middle of its range: `half` 0.5), `r_min =
+/// r / 255`, `r_extent = r′ / 255`.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct LaneKeys {
+    /// `1 / (2^bits − 1)` per component (0: no bits).
     pub inv: [Vec4; 3],
-    pub half: [Vec4; 3],
-    pub r_min: [Vec4; 3],
-    pub r_extent: [Vec4; 3],
-    /// First key's bit position in the data block, bits per key.
+    /// First key's bit position in the data block.
     pub bit0: [u32; 4],
-    pub per_key: [u32; 4],
-    /// Bit offsets of components 1 and 2 in a key; each component's mask.
-    pub shift: [[u32; 4]; 2],
-    pub mask: [[u32; 4]; 3],
-    pub stride: [u32; 4],
-    pub key_count: [u32; 4],
-    /// The earlier key of the bracket last located ([`NO_KEY`]: none yet).
-    pub k0: [u32; 4],
+    /// Bits of each component.
+    pub bits: [[u8; 4]; 3],
+    /// Sub-range bytes (min x, y, z, extent x, y, z), when `ranged`.
+    pub range: [[u8; 4]; 6],
+    pub ranged: bool,
+    pub stride: [u8; 4],
+    pub key_count: [u16; 4],
+    /// The earlier key of the bracket last located (`u16::MAX`: none yet).
+    pub k0: [u16; 4],
     /// Lanes whose keys the reference decoder reads (raw `f32`, or wider than one 64-bit
     /// read).
     pub slow: [bool; 4],
@@ -92,52 +93,67 @@ impl LaneKeys {
     /// Lanes without tracks: one key at stride 1, always "located" (key 0).
     pub(super) const IDLE: LaneKeys = LaneKeys {
         inv: [Vec4::ZERO; 3],
-        half: [Vec4::ZERO; 3],
-        r_min: [Vec4::ZERO; 3],
-        r_extent: [Vec4::ONE; 3],
         bit0: [0; 4],
-        per_key: [0; 4],
-        shift: [[0; 4]; 2],
-        mask: [[0; 4]; 3],
+        bits: [[0; 4]; 3],
+        range: [[0; 4]; 6],
+        ranged: false,
         stride: [1; 4],
         key_count: [1; 4],
         k0: [0; 4],
         slow: [false; 4],
     };
 
+    /// Lane `lane`'s stride, key count and earlier key ([`NO_KEY`] where none).
+    #[inline(always)]
+    pub(super) fn lane(&self, lane: usize) -> (u32, u32, u32) {
+        let k0 = self.k0[lane];
+        (
+            self.stride[lane] as u32,
+            self.key_count[lane] as u32,
+            if k0 == u16::MAX { NO_KEY } else { k0 as u32 },
+        )
+    }
+
     /// Sets lane `lane` from a track's header in a segment (its bracket not located yet).
     pub(super) fn set_lane(&mut self, lane: usize, keys: &SegKeys) {
         let cb = keys.comp_bits;
         let per_key = cb.iter().map(|&b| b as u32).sum::<u32>();
-        self.slow[lane] = keys.bits == RAW_BITS || per_key > 57;
+        let slow = keys.bits == RAW_BITS || per_key > 57;
+        self.slow[lane] = slow;
         for c in 0..3 {
-            let b = cb[c] as u32;
-            let (inv, half) = if b == 0 || self.slow[lane] {
-                (0.0, 0.5)
+            let b = if slow { 0 } else { cb[c] };
+            self.bits[c][lane] = b;
+            self.inv[c][lane] = if b == 0 {
+                0.0
             } else {
-                (1.0 / ((1u32 << b) - 1) as f32, 0.0)
-            };
-            self.inv[c][lane] = inv;
-            self.half[c][lane] = half;
-            let (r0, r1) = match keys.range {
-                Some(r) => (r[c] as f32 / 255.0, r[3 + c] as f32 / 255.0),
-                None => (0.0, 1.0),
-            };
-            self.r_min[c][lane] = r0;
-            self.r_extent[c][lane] = r1;
-            self.mask[c][lane] = if b == 0 || self.slow[lane] {
-                0
-            } else {
-                (1u32 << b) - 1
+                1.0 / ((1u32 << b) - 1) as f32
             };
         }
+        match keys.range {
+            Some(r) => {
+                self.ranged = true;
+                for (i, x) in r.iter().enumerate() {
+                    self.range[i][lane] = *x;
+                }
+            }
+            None => {
+                // r_min 0, r_extent 1: `0 + 1 × x` is `x` exactly.
+                for i in 0..3 {
+                    self.range[i][lane] = 0;
+                    self.range[3 + i][lane] = 255;
+                }
+            }
+        }
         self.bit0[lane] = (keys.keys_at * 8) as u32;
-        self.per_key[lane] = if self.slow[lane] { 0 } else { per_key };
-        self.shift[0][lane] = cb[0] as u32;
-        self.shift[1][lane] = cb[0] as u32 + cb[1] as u32;
-        self.stride[lane] = keys.stride;
-        self.key_count[lane] = keys.key_count;
-        self.k0[lane] = NO_KEY;
+        self.stride[lane] = keys.stride as u8;
+        self.key_count[lane] = keys.key_count as u16;
+        self.k0[lane] = u16::MAX;
+    }
+
+    /// Records the located keys.
+    #[inline(always)]
+    pub(super) fn set_k0(&mut self, k0: [u32; 4]) {
+        self.k0 = k0.map(|k| k as u16);
     }
 }
 
@@ -163,17 +179,28 @@ pub(super) fn read_u64(data: &[u8], at: usize) -> u64 {
 pub(super) fn decode4(c: &LaneConstants, k: &LaneKeys, data: &[u8], key: [u32; 4]) -> [Vec4; 4] {
     let mut q = [[0u32; 4]; 3];
     for lane in 0..4 {
-        let bit = k.bit0[lane] as usize + (key[lane] * k.per_key[lane]) as usize;
+        let (b0, b1, b2) = (
+            k.bits[0][lane] as u32,
+            k.bits[1][lane] as u32,
+            k.bits[2][lane] as u32,
+        );
+        let bit = k.bit0[lane] as usize + (key[lane] * (b0 + b1 + b2)) as usize;
         let word = read_u64(data, bit >> 3) >> (bit & 7);
-        q[0][lane] = (word as u32) & k.mask[0][lane];
-        q[1][lane] = ((word >> k.shift[0][lane]) as u32) & k.mask[1][lane];
-        q[2][lane] = ((word >> k.shift[1][lane]) as u32) & k.mask[2][lane];
+        let mask = |b: u32| ((1u64 << b) - 1) as u32;
+        q[0][lane] = (word as u32) & mask(b0);
+        q[1][lane] = ((word >> b0) as u32) & mask(b1);
+        q[2][lane] = ((word >> (b0 + b1)) as u32) & mask(b2);
     }
+    let byte = |i: usize| IVec4::from_array(k.range[i].map(i32::from)).as_vec4() / 255.0;
     let mut v = [Vec4::ZERO; 3];
     for i in 0..3 {
         // Below 2^24: exact through i32 as through u32 (as the reference converts).
-        let x = IVec4::from_array(q[i].map(|x| x as i32)).as_vec4() * k.inv[i] + k.half[i];
-        let x = k.r_min[i] + k.r_extent[i] * x;
+        let q = IVec4::from_array(q[i].map(|x| x as i32)).as_vec4();
+        let half = Vec4::select(k.inv[i].cmpeq(Vec4::ZERO), Vec4::splat(0.5), Vec4::ZERO);
+        let mut x = q * k.inv[i] + half;
+        if k.ranged {
+            x = byte(i) + byte(3 + i) * x;
+        }
         v[i] = c.min[i] + c.ext[i] * x;
     }
     if c.has_basis {

@@ -365,6 +365,9 @@ impl<'a> CompressedSampler<'a> {
         if ahead {
             std::mem::swap(&mut cursor.headers, &mut cursor.next_headers);
         }
+        for k in &mut cursor.keys {
+            k.ranged = false;
+        }
         for (t, header) in self.tracks.iter().zip(cursor.headers.iter_mut()) {
             if !ahead {
                 let desc = &clip.tracks[t.track as usize];
@@ -427,7 +430,7 @@ impl<'a> CompressedSampler<'a> {
             let mut advanced = [false; 4];
             let mut inner = [false; 4];
             for lane in 0..4 {
-                let (stride, count) = (k.stride[lane], k.key_count[lane]);
+                let (stride, count, old) = k.lane(lane);
                 let key = ((offset / stride as f32) as u32).min(count - 1);
                 k0[lane] = key;
                 // Valid while the earlier key stays k0: [k0·stride, (k0 + 1)·stride).
@@ -436,7 +439,6 @@ impl<'a> CompressedSampler<'a> {
                 if inner[lane] {
                     hi = hi.min(((key + 1) * stride) as f32);
                 }
-                let old = k.k0[lane];
                 changed |= key != old;
                 advanced[lane] = old != NO_KEY && key == old + 1;
                 all_forward &= key == old || advanced[lane];
@@ -459,7 +461,7 @@ impl<'a> CompressedSampler<'a> {
             let mut inv_span = [0.0f32; 4];
             let mut outer = [false; 4];
             for lane in 0..4 {
-                let stride = k.stride[lane];
+                let stride = k.stride[lane] as u32;
                 let key_offset = |key: u32| ((key * stride) as f32).min(last_sample);
                 p0[lane] = key_offset(k0[lane]);
                 inv_span[lane] = if inner[lane] {
@@ -478,7 +480,7 @@ impl<'a> CompressedSampler<'a> {
                 let beyond = if here.last { a[c] } else { next[c] };
                 b[c] = Vec4::select(outer, beyond, b[c]);
             }
-            k.k0 = k0;
+            k.set_k0(k0);
             let _ = slot;
             cursor.windows[si] = Window {
                 a,
