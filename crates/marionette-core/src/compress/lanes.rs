@@ -120,8 +120,8 @@ impl LaneKeys {
         let per_key = cb.iter().map(|&b| b as u32).sum::<u32>();
         let slow = keys.bits == RAW_BITS || per_key > 57;
         self.slow[lane] = slow;
-        for c in 0..3 {
-            let b = if slow { 0 } else { cb[c] };
+        for (c, &bits) in cb.iter().enumerate() {
+            let b = if slow { 0 } else { bits };
             self.bits[c][lane] = b;
             self.inv[c][lane] = if b == 0 {
                 0.0

@@ -122,12 +122,19 @@ pub struct CompressedCursor {
     headers: Vec<SegKeys>,
     /// The same for the next segment (once read).
     next_headers: Vec<SegKeys>,
-    /// Per slot: the current segment's keys, the next segment's first keys, the two keys
-    /// around the last position, the rotation path.
-    keys: Vec<LaneKeys>,
-    next_first: Vec<[Vec4; 4]>,
-    windows: Vec<Window>,
-    paths: Vec<Path>,
+    /// Per slot, in one block (a crowd streams through it).
+    slots: Vec<SlotState>,
+}
+
+/// One slot's state in a cursor: the two keys around the last position and the rotation
+/// path (read every sample), the current segment's keys and the next segment's first keys
+/// (read when a key is passed).
+#[derive(Clone, Copy, Debug)]
+struct SlotState {
+    window: Window,
+    path: Path,
+    keys: LaneKeys,
+    next_first: [Vec4; 4],
 }
 
 impl CompressedCursor {
@@ -136,10 +143,7 @@ impl CompressedCursor {
     pub fn size_bytes(&self) -> usize {
         std::mem::size_of::<Self>()
             + 2 * self.headers.len() * std::mem::size_of::<SegKeys>()
-            + self.keys.len() * std::mem::size_of::<LaneKeys>()
-            + self.next_first.len() * std::mem::size_of::<[Vec4; 4]>()
-            + self.windows.len() * std::mem::size_of::<Window>()
-            + self.paths.len() * std::mem::size_of::<Path>()
+            + self.slots.len() * std::mem::size_of::<SlotState>()
     }
 }
 
@@ -253,10 +257,15 @@ impl<'a> CompressedSampler<'a> {
             hi: -1.0,
             headers: vec![SegKeys::EMPTY; self.tracks.len()],
             next_headers: vec![SegKeys::EMPTY; self.tracks.len()],
-            keys: vec![LaneKeys::IDLE; self.slots.len()],
-            next_first: vec![[Vec4::ZERO; 4]; self.slots.len()],
-            windows: vec![Window::EMPTY; self.slots.len()],
-            paths: vec![Path::Nlerp; self.slots.len()],
+            slots: vec![
+                SlotState {
+                    window: Window::EMPTY,
+                    path: Path::Nlerp,
+                    keys: LaneKeys::IDLE,
+                    next_first: [Vec4::ZERO; 4],
+                };
+                self.slots.len()
+            ],
         }
     }
 
@@ -285,7 +294,8 @@ impl<'a> CompressedSampler<'a> {
         // Tracks keyed at every sample share one fraction: their coefficients once.
         let common = Vec4::splat(offset - offset.floor());
         let shared = SlerpCoefficients::lanes(common);
-        for ((slot, w), &path) in self.slots.iter().zip(&cursor.windows).zip(&cursor.paths) {
+        for (slot, state) in self.slots.iter().zip(&cursor.slots) {
+            let (w, path) = (&state.window, state.path);
             let mut alpha = ((at - w.p0) * w.inv_span).clamp(Vec4::ZERO, Vec4::ONE);
             let held = alpha.cmpge(Vec4::splat(1.0 - STEP_SNAP));
             alpha = Vec4::select(slot.step, Vec4::select(held, Vec4::ONE, Vec4::ZERO), alpha);
@@ -365,8 +375,8 @@ impl<'a> CompressedSampler<'a> {
         if ahead {
             std::mem::swap(&mut cursor.headers, &mut cursor.next_headers);
         }
-        for k in &mut cursor.keys {
-            k.ranged = false;
+        for state in &mut cursor.slots {
+            state.keys.ranged = false;
         }
         for (t, header) in self.tracks.iter().zip(cursor.headers.iter_mut()) {
             if !ahead {
@@ -375,7 +385,9 @@ impl<'a> CompressedSampler<'a> {
                 at = header.end;
             }
             let keys = *header;
-            cursor.keys[t.slot as usize].set_lane(t.lane as usize, &keys);
+            cursor.slots[t.slot as usize]
+                .keys
+                .set_lane(t.lane as usize, &keys);
             // A little early: the division that picks a key may round up to the last one.
             next_from = next_from.min(((keys.key_count - 1) * keys.stride) as f32 - 1.0);
         }
@@ -405,7 +417,7 @@ impl<'a> CompressedSampler<'a> {
                     k.set_lane(lane, &cursor.next_headers[t as usize]);
                 }
             }
-            cursor.next_first[si] = self.decode(si, &k, &cursor.next_headers, data, [0; 4]);
+            cursor.slots[si].next_first = self.decode(si, &k, &cursor.next_headers, data, [0; 4]);
         }
         cursor.next_ready = true;
     }
@@ -420,10 +432,10 @@ impl<'a> CompressedSampler<'a> {
             self.read_next(cursor, cursor.segment);
         }
         let (mut lo, mut hi) = (0.0f32, f32::INFINITY);
-        let mut touched = false;
         let last_sample = (here.owned - 1) as f32;
         for (si, slot) in self.slots.iter().enumerate() {
-            let k = &mut cursor.keys[si];
+            let state = &mut cursor.slots[si];
+            let k = &mut state.keys;
             let mut k0 = [0u32; 4];
             let mut changed = false;
             let mut all_forward = true;
@@ -446,8 +458,7 @@ impl<'a> CompressedSampler<'a> {
             if !changed {
                 continue;
             }
-            touched = true;
-            let w = &cursor.windows[si];
+            let w = &state.window;
             // Forward by one key: the later keys become the earlier ones.
             let a = if all_forward {
                 let m = BVec4A::from_array(advanced);
@@ -475,34 +486,23 @@ impl<'a> CompressedSampler<'a> {
                 outer[lane] = !inner[lane];
             }
             let outer = BVec4A::from_array(outer);
-            let next = &cursor.next_first[si];
+            let next = &state.next_first;
             for c in 0..4 {
                 let beyond = if here.last { a[c] } else { next[c] };
                 b[c] = Vec4::select(outer, beyond, b[c]);
             }
             k.set_k0(k0);
-            let _ = slot;
-            cursor.windows[si] = Window {
+            let w = Window {
                 a,
                 b,
                 p0: Vec4::from_array(p0),
                 inv_span: Vec4::from_array(inv_span),
             };
-        }
-        if touched {
-            for (slot, (w, path)) in self
-                .slots
-                .iter()
-                .zip(cursor.windows.iter().zip(cursor.paths.iter_mut()))
-            {
-                if slot.channel != 0 {
-                    continue;
-                }
+            if slot.channel == 0 {
                 let d =
                     (w.a[0] * w.b[0] + w.a[1] * w.b[1] + w.a[2] * w.b[2] + w.a[3] * w.b[3]).abs();
-                let d = Vec4::select(slot.animated, d, Vec4::ONE);
-                let min = d.min_element();
-                *path = if min > NLERP_COS {
+                let min = Vec4::select(slot.animated, d, Vec4::ONE).min_element();
+                state.path = if min > NLERP_COS {
                     Path::Nlerp
                 } else if min >= POLY_COS {
                     Path::Polynomial
@@ -510,6 +510,7 @@ impl<'a> CompressedSampler<'a> {
                     Path::Trigonometric
                 };
             }
+            state.window = w;
         }
         cursor.lo = lo;
         cursor.hi = hi;
