@@ -2,6 +2,7 @@
 //! `CompressedSampler` once per clip and skeleton, give each character a cursor, sample
 //! every frame into a caller-owned SoA pose.
 //! `cargo run --release -p marionette-gltf --example compressed_playback [FILE.glb] [CLIP]`
+//! (default: Fox.glb, its last clip).
 use marionette_core::compress::{compress, CompressionSettings, TrackFormat, TrackKind};
 use marionette_core::soa::{from_soa, SoaTransform};
 
@@ -12,7 +13,7 @@ fn main() {
     let index = args
         .next()
         .and_then(|n| model.clips.iter().position(|c| c.name == n))
-        .unwrap_or(0);
+        .unwrap_or(model.clips.len() - 1);
     // Offline: glTF is in metres (ACL's defaults: 3 cm shell, 0.01 cm error).
     let (clip, report) = compress(
         &model.clips[index],
