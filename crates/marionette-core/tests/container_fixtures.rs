@@ -142,3 +142,52 @@ fn a_flipped_byte_anywhere_is_refused_with_one_line() {
         }
     }
 }
+
+/// A container read from a memory map plays in place: every clip's buffer lies inside the
+/// mapped file (no copy), and samples as the same container read from a `Vec`. (The
+/// fixture's clips are older buffer versions, which are converted on read: it is written
+/// again first, as this build writes it.)
+#[test]
+fn a_memory_mapped_container_is_read_in_place() {
+    use marionette_core::compress::{CompressedSampler, SharedBytes};
+    use marionette_core::soa::SoaTransform;
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mcc/v2_fox.mcc");
+    let current = CompressedAsset::from_bytes(&std::fs::read(&fixture).unwrap())
+        .unwrap()
+        .to_bytes();
+    let path = std::env::temp_dir().join(format!("marionette-mmap-{}.mcc", std::process::id()));
+    std::fs::write(&path, &current).unwrap();
+    let file = std::fs::File::open(&path).unwrap();
+    // SAFETY: the fixture is not modified while mapped (a read-only file of the repository).
+    let map = unsafe { memmap2::Mmap::map(&file) }.unwrap();
+    let (start, len) = (map.as_ptr() as usize, map.len());
+    let shared: SharedBytes = std::sync::Arc::new(map);
+    let mapped = CompressedAsset::from_shared(shared).unwrap();
+    let copied = CompressedAsset::from_bytes(&current).unwrap();
+    std::fs::remove_file(&path).ok();
+    assert!(mapped.clips.len() >= 2);
+    let rest = mapped.skeleton.rest_pose().to_vec();
+    for (m, c) in mapped.clips.iter().zip(&copied.clips) {
+        let b = m.clip.as_bytes();
+        let at = b.as_ptr() as usize;
+        assert!(
+            at >= start && at + b.len() <= start + len,
+            "clip '{}' was copied out of the map",
+            m.name
+        );
+        assert_eq!(b, c.clip.as_bytes());
+        let (sm, sc) = (
+            CompressedSampler::new(&m.clip, &rest).unwrap(),
+            CompressedSampler::new(&c.clip, &rest).unwrap(),
+        );
+        let (mut km, mut kc) = (sm.cursor(), sc.cursor());
+        let mut pm = vec![SoaTransform::IDENTITY; sm.group_count()];
+        let mut pc = pm.clone();
+        for i in 0..30 {
+            let t = i as f32 * 0.07;
+            sm.sample(&mut km, t, &mut pm);
+            sc.sample(&mut kc, t, &mut pc);
+            assert_eq!(pm, pc, "clip '{}' at {t}", m.name);
+        }
+    }
+}

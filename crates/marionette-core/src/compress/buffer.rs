@@ -50,6 +50,7 @@
 
 use glam::Quat;
 
+use super::shared::{ByteRange, SharedBytes};
 use super::{
     component_bits, key_bytes, keyed_bytes, legacy, CompressedClip, Segment, TrackDesc,
     TrackFormat, TrackKind, WeightTrackDesc, ADAPTIVE_FLAG, BITS_MASK, RANGE_FLAG, RAW_BITS,
@@ -491,9 +492,31 @@ impl CompressedClip {
     /// index, range, segment header and offset, so that sampling can never read out of
     /// bounds. Versions 1 and 2 are converted to the current layout.
     pub fn from_bytes(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
-        match check_envelope(&bytes)? {
+        CompressedClip::read(ByteRange::owned(bytes))
+    }
+
+    /// As [`CompressedClip::from_bytes`], on `range` of a shared buffer (a container file,
+    /// a memory map), which the clip then reads in place: no byte of the current version is
+    /// copied (versions 1 and 2 are converted into a buffer of their own).
+    pub fn from_shared(
+        owner: SharedBytes,
+        range: std::ops::Range<usize>,
+    ) -> Result<CompressedClip, FormatError> {
+        let total = (*owner).as_ref().len();
+        let Some(bytes) = ByteRange::new(owner, range.clone()) else {
+            return Err(FormatError::Truncated {
+                what: "shared buffer range",
+                needed: range.end,
+                got: total,
+            });
+        };
+        CompressedClip::read(bytes)
+    }
+
+    fn read(bytes: ByteRange) -> Result<CompressedClip, FormatError> {
+        match check_envelope(bytes.as_slice())? {
             BufferVersion::V1 | BufferVersion::V2 => {
-                let parts = legacy::read(&bytes)?;
+                let parts = legacy::read(bytes.as_slice())?;
                 CompressedClip::from_bytes(parts)
             }
             BufferVersion::V3 => read_v3(bytes),
@@ -501,11 +524,9 @@ impl CompressedClip {
     }
 }
 
-fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
-    let mut r = Reader {
-        bytes: &bytes,
-        at: 0,
-    };
+fn read_v3(shared: ByteRange) -> Result<CompressedClip, FormatError> {
+    let bytes = shared.as_slice();
+    let mut r = Reader { bytes, at: 0 };
     r.take(HEADER, "header")?;
     r.at = 16;
     let common = Common {
@@ -776,7 +797,7 @@ fn read_v3(bytes: Vec<u8>) -> Result<CompressedClip, FormatError> {
         segment_table,
         data_start,
         data_len,
-        bytes,
+        bytes: shared,
     })
 }
 

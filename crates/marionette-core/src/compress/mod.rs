@@ -69,6 +69,7 @@ mod encode;
 mod lanes;
 mod legacy;
 mod sampler;
+mod shared;
 mod units;
 pub(crate) use encode::{shell, vertex_error};
 #[cfg(test)]
@@ -85,6 +86,7 @@ pub use encode::{
     SEGMENT_SAMPLES,
 };
 pub use sampler::{CompressedCursor, CompressedSampler, CompressedSamplingJob};
+pub use shared::SharedBytes;
 pub use units::{guess_units, UnitGuess, ASSUMED_FIGURE_CM, UNIT_CONVENTIONS};
 
 use crate::local_to_model::{check_len, JobError};
@@ -275,7 +277,7 @@ pub struct WeightTrackDesc {
 /// A compressed clip: the validated buffer plus its decoded tables. Immutable, `Send + Sync`.
 #[derive(Clone, Debug)]
 pub struct CompressedClip {
-    bytes: Vec<u8>,
+    bytes: shared::ByteRange,
     name: String,
     duration_secs: f32,
     sample_rate_hz: f32,
@@ -352,24 +354,24 @@ impl CompressedClip {
     /// of older versions are converted on read: this is always the current version.
     #[must_use]
     pub fn as_bytes(&self) -> &[u8] {
-        &self.bytes
+        self.bytes.as_slice()
     }
 
     /// Size of the buffer, bytes.
     #[must_use]
     pub fn size_bytes(&self) -> usize {
-        self.bytes.len()
+        self.as_bytes().len()
     }
 
     fn data(&self) -> &[u8] {
-        &self.bytes[self.data_start..self.data_start + self.data_len]
+        &self.as_bytes()[self.data_start..self.data_start + self.data_len]
     }
 
     /// Byte offset of segment `s` in the data block.
     #[inline]
     fn segment_offset(&self, s: u32) -> usize {
         let at = self.segment_table + 4 * s as usize;
-        let b = &self.bytes[at..at + 4];
+        let b = &self.as_bytes()[at..at + 4];
         u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize
     }
 

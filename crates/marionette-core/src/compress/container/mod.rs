@@ -47,7 +47,7 @@ pub use decode::MAX_DECODED_BYTES;
 
 use super::buffer::checksum;
 use super::{compress, CompressError, CompressionReport, CompressionSettings};
-use super::{CompressedClip, FormatError};
+use super::{CompressedClip, FormatError, SharedBytes};
 use crate::model::{Model, MorphSlot};
 use crate::skeleton::Skeleton;
 
@@ -534,7 +534,14 @@ impl CompressedAsset {
     /// Reads and validates a container of any version this build reads (see the module
     /// docs for what is checked).
     pub fn from_bytes(bytes: &[u8]) -> Result<CompressedAsset, ContainerError> {
-        read::read(bytes)
+        CompressedAsset::from_shared(std::sync::Arc::new(bytes.to_vec()))
+    }
+
+    /// As [`CompressedAsset::from_bytes`], reading the clips in place in `bytes` (a file's
+    /// contents, a memory map): the clips share the buffer and copy none of its keys, so a
+    /// memory-mapped `.mcc` plays without being read into memory first.
+    pub fn from_shared(bytes: SharedBytes) -> Result<CompressedAsset, ContainerError> {
+        read::read(&bytes)
     }
 
     /// Size of the container file this asset serializes to, bytes.

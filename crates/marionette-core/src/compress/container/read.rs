@@ -4,7 +4,7 @@ use super::{
     checksum, invalid, CompressedAsset, ContainerClip, ContainerError, ContainerInfo,
     ContainerVersion, BUFFER_ALIGN, CONTAINER_MAGIC, CONTAINER_VERSION,
 };
-use crate::compress::CompressedClip;
+use crate::compress::{CompressedClip, SharedBytes};
 use crate::model::MorphSlot;
 use crate::skeleton::{JointDef, Skeleton, SkeletonError, NO_PARENT};
 use crate::transform::Transform;
@@ -15,8 +15,14 @@ const JOINT_FIXED: usize = 48;
 /// Fixed bytes of a version-2 clip entry (name length, errors, sizes, offset, length).
 const CLIP_FIXED: usize = 36;
 
-pub(super) fn read(bytes: &[u8]) -> Result<CompressedAsset, ContainerError> {
-    let mut r = Reader { bytes, at: 0 };
+/// Reads the container in `owner`; its clips read their buffers in place in `owner`.
+pub(super) fn read(owner: &SharedBytes) -> Result<CompressedAsset, ContainerError> {
+    let bytes = (**owner).as_ref();
+    let mut r = Reader {
+        bytes,
+        at: 0,
+        owner,
+    };
     let head = r.take(16, "header")?;
     let magic = [head[0], head[1], head[2], head[3]];
     if magic != CONTAINER_MAGIC {
@@ -73,7 +79,7 @@ fn read_v1(mut r: Reader<'_>) -> Result<CompressedAsset, ContainerError> {
         p99_error_cm,
         raw_bytes,
         source_key_bytes: None,
-        clip: buffer(buf, buffer_at)?,
+        clip: buffer(r.owner, buffer_at, buf.len())?,
     };
     let info = info(source_format, (shell, threshold, units));
     let slots = (morph_slots, rest_weights);
@@ -161,7 +167,7 @@ fn read_v2(mut r: Reader<'_>) -> Result<CompressedAsset, ContainerError> {
             p99_error_cm,
             raw_bytes,
             source_key_bytes: (source != 0).then_some(source),
-            clip: buffer(buf, offset)?,
+            clip: buffer(r.owner, offset, buf.len())?,
         });
         buffers_at.push(offset);
     }
@@ -171,14 +177,18 @@ fn read_v2(mut r: Reader<'_>) -> Result<CompressedAsset, ContainerError> {
     CompressedAsset::checked(skeleton, slots, info, clips, (slots_at, &buffers_at))
 }
 
-fn buffer(buf: &[u8], at: usize) -> Result<CompressedClip, ContainerError> {
-    CompressedClip::from_bytes(buf.to_vec()).map_err(|source| ContainerError::Buffer { at, source })
+/// The clip buffer at `at`, `len` bytes, read in place.
+fn buffer(owner: &SharedBytes, at: usize, len: usize) -> Result<CompressedClip, ContainerError> {
+    CompressedClip::from_shared(owner.clone(), at..at + len)
+        .map_err(|source| ContainerError::Buffer { at, source })
 }
 
 /// A bounds-checked little-endian reader whose errors carry the byte offset.
 struct Reader<'a> {
     bytes: &'a [u8],
     at: usize,
+    /// The buffer `bytes` is, for the clips to share.
+    owner: &'a SharedBytes,
 }
 
 impl<'a> Reader<'a> {
