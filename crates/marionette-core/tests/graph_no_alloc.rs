@@ -1,11 +1,13 @@
 //! Graph evaluation allocates nothing: a counting allocator around 1,000 updates of a
 //! machine whose transitions fire, chain, get interrupted and inertialize, with a 2D blend
-//! space state. (One test in this binary, so no other test's allocations are counted.)
+//! space state, counting the updating thread's allocations (the test harness's own thread
+//! may allocate at any moment).
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+#[path = "../../marionette-gltf/tests/common/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::mine;
 use std::sync::Arc;
 
 use glam::Vec2;
@@ -15,26 +17,6 @@ use marionette_core::graph::{
     ParamId, StateDef, TransitionDef,
 };
 use marionette_core::MotionId;
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn graph_updates_allocate_nothing() {
@@ -102,13 +84,13 @@ fn graph_updates_allocate_nothing() {
     for i in 0..200 {
         frame(&mut g, &mut a, i);
     }
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = mine();
     let mut transitions = 0;
     for i in 0..1000 {
         frame(&mut g, &mut a, i);
         transitions += g.events().iter().filter(|e| e.entered).count();
     }
-    let n = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    let n = mine() - before;
     assert!(transitions > 50, "only {transitions} transitions");
     assert_eq!(n, 0, "1,000 graph updates allocated {n} times");
 }

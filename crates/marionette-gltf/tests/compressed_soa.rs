@@ -158,3 +158,59 @@ fn a_short_rest_pose_is_refused() {
     let err = CompressedSampler::new(&clip, &model.rest_local()[..3]).unwrap_err();
     assert!(err.to_string().contains("rest pose"), "{err}");
 }
+
+/// A container's clips decoded to regular clips (`CompressedAsset::to_model`, what the CLI
+/// plays) sample as the compressed clips at any time, between grid samples included —
+/// keyed tracks keep the source's keys and interpolation (CUBICSPLINE with its tangents).
+#[test]
+fn decoded_container_clips_sample_as_the_compressed_clips() {
+    use marionette_core::compress::{CompressedAsset, TrackFormat};
+    use marionette_core::{SamplingContext, SamplingJob};
+    let mut keyed_cubic = 0;
+    for (file, model) in assets()
+        .into_iter()
+        .filter(|(f, _)| ["InterpolationTest.glb", "Fox.glb", "AnimatedMorphCube.glb"].contains(f))
+    {
+        let (asset, _) =
+            CompressedAsset::compress_model(&model, None, &Default::default(), "glTF").unwrap();
+        let decoded = asset.to_model().unwrap();
+        for (ci, (entry, raw)) in asset.clips.iter().zip(&decoded.clips).enumerate() {
+            let c = &entry.clip;
+            keyed_cubic += c
+                .tracks()
+                .iter()
+                .filter(|t| t.format == TrackFormat::Keyed && t.cubic)
+                .count();
+            let mut ctx = SamplingContext::new(raw);
+            let n = 7 * c.sample_count() as usize;
+            for i in 0..=n {
+                let t = c.duration_secs() * i as f32 / n as f32;
+                let mut got = decoded.rest_local().to_vec();
+                let mut weights = decoded.rest_weights().to_vec();
+                SamplingJob {
+                    clip: raw,
+                    context: &mut ctx,
+                    time: t,
+                    local: &mut got,
+                    weights: &mut weights,
+                    weight_offsets: decoded.weight_offsets(),
+                }
+                .run()
+                .unwrap();
+                let (want, want_weights) = reference(&model, c, t);
+                for j in 0..got.len() {
+                    assert!(
+                        close(&got[j], &want[j]),
+                        "{file} clip {ci} t = {t}: joint {j}: {:?} vs {:?}",
+                        got[j],
+                        want[j]
+                    );
+                }
+                for (a, b) in weights.iter().zip(&want_weights) {
+                    assert!((a - b).abs() <= 1e-6, "{file} clip {ci} t = {t}: weights");
+                }
+            }
+        }
+    }
+    assert!(keyed_cubic > 0, "no keyed CUBICSPLINE track was exercised");
+}

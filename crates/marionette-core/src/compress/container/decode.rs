@@ -2,7 +2,9 @@
 
 use super::{invalid, CompressedAsset, ContainerClip, ContainerError};
 use crate::clip::{Clip, Interpolation, MorphWeightsTrack, RotationTrack, Vec3Track};
-use crate::compress::{DecompressionJob, TrackFormat, TrackKind};
+use crate::compress::{
+    keyed_components, read_f32, DecompressionJob, TrackDesc, TrackFormat, TrackKind,
+};
 use crate::model::{Model, ModelError};
 use crate::transform::Transform;
 
@@ -12,10 +14,12 @@ pub const MAX_DECODED_BYTES: u64 = 1 << 30;
 impl CompressedAsset {
     /// Decodes clip `index` into a regular [`Clip`] with one LINEAR (STEP for STEP tracks)
     /// key per grid sample (a single key for constant tracks), every key computed by the
-    /// decompressor ([`DecompressionJob`]). The raw sampler interpolates between grid
-    /// samples exactly as the compressed sampler does (lerp, shortest-path slerp), so
-    /// sampling the decoded clip at any time gives the compressed clip's pose (to `f32`
-    /// rounding). Default (rest-pose) tracks stay absent, as in the compressed clip.
+    /// decompressor ([`DecompressionJob`]), and the source's own keys for keyed tracks (their
+    /// times, values and tangents, with their interpolation: STEP, LINEAR or CUBICSPLINE).
+    /// The raw sampler interpolates between keys exactly as the compressed sampler does
+    /// (lerp, shortest-path slerp, Hermite), so sampling the decoded clip at any time gives
+    /// the compressed clip's pose (to `f32` rounding). Default (rest-pose) tracks stay
+    /// absent, as in the compressed clip.
     pub fn decode_clip(&self, index: usize) -> Result<Clip, ContainerError> {
         let Some(entry) = self.clips.get(index) else {
             return Err(invalid(
@@ -64,10 +68,10 @@ impl CompressedAsset {
         let mut values: Vec<Vec<Transform>> = tracks
             .iter()
             .map(|t| {
-                Vec::with_capacity(if t.format == TrackFormat::Constant {
-                    1
-                } else {
-                    n
+                Vec::with_capacity(match t.format {
+                    TrackFormat::Constant => 1,
+                    TrackFormat::Keyed => 0,
+                    TrackFormat::Segmented => n,
                 })
             })
             .collect();
@@ -91,7 +95,9 @@ impl CompressedAsset {
             .run()
             .map_err(|e| format!("decompression: {e}"))?;
             for (t, out) in tracks.iter().zip(&mut values) {
-                if t.format != TrackFormat::Constant || i == 0 {
+                if t.format == TrackFormat::Segmented
+                    || (t.format == TrackFormat::Constant && i == 0)
+                {
                     out.push(local[t.joint as usize]);
                 }
             }
@@ -104,8 +110,45 @@ impl CompressedAsset {
         let mut rotations = Vec::new();
         let mut scales = Vec::new();
         for (k, (t, v)) in tracks.iter().zip(values).enumerate() {
-            let key_times = times[..v.len()].to_vec();
             let label = format!("compressed track {k}");
+            if t.format == TrackFormat::Keyed {
+                let (key_times, keys) = keyed_keys(t, c.data());
+                let interpolation = if t.step {
+                    Interpolation::Step
+                } else if t.cubic {
+                    Interpolation::CubicSpline
+                } else {
+                    Interpolation::Linear
+                };
+                let vec3 = || keys.iter().map(|x| x.truncate()).collect();
+                match t.kind {
+                    TrackKind::Translation => translations.push(Vec3Track::new(
+                        &label,
+                        t.joint,
+                        interpolation,
+                        key_times,
+                        vec3(),
+                        1,
+                    )?),
+                    TrackKind::Rotation => rotations.push(RotationTrack::new_rotation(
+                        &label,
+                        t.joint,
+                        interpolation,
+                        key_times,
+                        keys.iter().map(|&x| glam::Quat::from_vec4(x)).collect(),
+                    )?),
+                    TrackKind::Scale => scales.push(Vec3Track::new(
+                        &label,
+                        t.joint,
+                        interpolation,
+                        key_times,
+                        vec3(),
+                        1,
+                    )?),
+                }
+                continue;
+            }
+            let key_times = times[..v.len()].to_vec();
             let interpolation = if t.step {
                 Interpolation::Step
             } else {
@@ -171,4 +214,25 @@ impl CompressedAsset {
         )
         .map_err(|e: ModelError| invalid("decoded model", 0, e.to_string()))
     }
+}
+
+/// A keyed track's key times and values (three per key for CUBICSPLINE: in-tangent, value,
+/// out-tangent), as stored (validated when the buffer was read).
+fn keyed_keys(desc: &TrackDesc, data: &[u8]) -> (Vec<f32>, Vec<glam::Vec4>) {
+    let n = desc.key_count as usize;
+    let base = desc.key_offset as usize;
+    let comps = keyed_components(desc.kind);
+    let times = (0..n).map(|k| read_f32(data, base + 4 * k)).collect();
+    let count = if desc.cubic { 3 * n } else { n };
+    let values_at = base + 4 * n;
+    let values = (0..count)
+        .map(|i| {
+            let mut v = [0.0f32; 4];
+            for (c, out) in v.iter_mut().enumerate().take(comps) {
+                *out = read_f32(data, values_at + 4 * (comps * i + c));
+            }
+            glam::Vec4::from_array(v)
+        })
+        .collect();
+    (times, values)
 }
