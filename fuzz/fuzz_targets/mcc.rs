@@ -4,7 +4,9 @@
 //! and 2 so that the structural checks run, not only the checksum. Whatever reads must
 //! then sample at any time without panicking (the sampler checks nothing per call).
 use libfuzzer_sys::fuzz_target;
-use marionette_core::compress::{CompressedAsset, CompressedClip, DecompressionJob};
+use marionette_core::compress::{
+    CompressedAsset, CompressedClip, CompressedSampler, DecompressionJob,
+};
 
 /// FNV-1a 32, as both formats checksum bytes `16..`.
 fn fnv(bytes: &[u8]) -> u32 {
@@ -52,6 +54,15 @@ fn sample_everywhere(clip: &CompressedClip) {
             weight_offsets: &offsets,
         }
         .run();
+    }
+    // The SoA sampler (the shipped path) through one cursor: forward, back, across segments.
+    let rest = vec![marionette_core::Transform::default(); joints];
+    if let Ok(sampler) = CompressedSampler::new(clip, &rest) {
+        let mut cursor = sampler.cursor();
+        let mut pose = vec![marionette_core::soa::SoaTransform::IDENTITY; sampler.group_count()];
+        for t in [-1.0, 0.0, d * 0.37, d * 0.36, d * 0.5, d, d * 0.01, d + 1.0, 1e9] {
+            sampler.sample(&mut cursor, t, &mut pose);
+        }
     }
 }
 

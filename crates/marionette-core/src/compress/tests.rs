@@ -215,6 +215,14 @@ proptest! {
             for t in [-1.0, 0.0, 0.5, 1.7, 99.0] {
                 let _ = DecompressionJob { clip: &clip, time: t, local: &mut pose, weights: &mut weights, weight_offsets: &offsets }.run();
             }
+            // The SoA sampler too, through one cursor, forward, back and across segments.
+            let rest = vec![Transform::IDENTITY; clip.joint_count() as usize];
+            let sampler = super::CompressedSampler::new(&clip, &rest).unwrap();
+            let mut cursor = sampler.cursor();
+            let mut soa = vec![crate::soa::SoaTransform::IDENTITY; sampler.group_count()];
+            for t in [-1.0, 0.0, 0.01, 0.5, 0.49, 1.7, 0.2, 99.0, 1e9] {
+                sampler.sample(&mut cursor, t, &mut soa);
+            }
         }
     }
 
