@@ -12,8 +12,10 @@
 //! the time enters it.
 //!
 //! [`DecompressionJob`](super::DecompressionJob) is the scalar reference: the tests hold this
-//! sampler to it within 1e-6 (the same decoded keys, fraction and slerp arithmetic; rotations
-//! may differ in the last bits where the reference returns a key without normalizing it).
+//! sampler to it within 2e-6 per quaternion component and 1e-6 relative per vector component
+//! (the same decoded key bits and slerp arithmetic; the fraction is a product by the
+//! reciprocal of the key spacing instead of a quotient, and a decoded rotation skips the
+//! reference's final renormalization).
 
 use super::lanes::{decode4, LaneConstants, LaneKeys, NO_KEY};
 use super::{
@@ -103,7 +105,8 @@ impl Window {
 }
 
 /// Sampling state of one playing instance of a [`CompressedSampler`]'s clip (made by
-/// [`CompressedSampler::cursor`]; about 250 bytes per animated channel of four joints).
+/// [`CompressedSampler::cursor`]; about 400 bytes per animated channel of four joints, and
+/// 100 per animated track: 6.7 KB for the 68 joints of ozz's walk).
 #[derive(Clone, Debug)]
 pub struct CompressedCursor {
     /// The clip this cursor follows: its buffer's address and checksum.
