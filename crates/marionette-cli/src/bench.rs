@@ -866,7 +866,16 @@ fn state_machine_crowd(
     };
     let frame = |chars: &mut [(Animator, GraphInstance)], k: usize| {
         chars.par_chunks_mut(64).for_each(|chunk| {
-            for (i, (a, g)) in chunk.iter_mut().enumerate() {
+            for i in 0..chunk.len() {
+                // The next characters' state is fetched while this one updates.
+                if let Some((a, g)) = chunk.get(i + 2) {
+                    a.prefetch();
+                    g.prefetch();
+                }
+                if let Some((a, _)) = chunk.get(i + 1) {
+                    a.prefetch_motions();
+                }
+                let (a, g) = &mut chunk[i];
                 // The game moves the stick a little each frame (x stays below 2: the fade
                 // into the space stays in flight).
                 let wobble = ((k + i) % 16) as f32 / 16.0;

@@ -16,7 +16,8 @@ use super::events::{AnimatorEvent, EventSink};
 use super::ik_step::IkStep;
 use super::inertial::VELOCITY_PROBE_SECS;
 use super::layer::{
-    with_scratch, Layer, LayerMode, LayerSpec, LayerState, Scratch, Transition, TransitionMode,
+    prefetch_lines, with_scratch, Layer, LayerMode, LayerSpec, LayerState, Scratch, Transition,
+    TransitionMode,
 };
 use super::motion::Play;
 use super::rig::{MotionId, MotionKind, Rig};
@@ -372,23 +373,25 @@ impl Animator {
         self.layers.len()
     }
 
-    /// Hints the CPU to fetch this animator's layer state (used by crowd updates).
+    /// Hints the CPU to fetch the fields of this animator's layers (reads only the
+    /// animator itself). With [`Animator::prefetch_motions`] one character later, a crowd
+    /// loop hides the misses of characters that live apart on the heap: at character `i`,
+    /// `prefetch` character `i + 2` and `prefetch_motions` character `i + 1`. Changes
+    /// nothing.
     #[inline]
-    pub(crate) fn prefetch(&self) {
-        #[cfg(all(target_arch = "x86_64", target_feature = "sse"))]
+    pub fn prefetch(&self) {
+        prefetch_lines(self.layers.as_ptr().cast(), 0);
         for layer in &self.layers {
-            let p = (layer as *const Layer).cast::<i8>();
-            let bytes = std::mem::size_of::<Layer>().min(512);
-            for offset in (0..bytes).step_by(64) {
-                // SAFETY: a prefetch is only a hint; it never faults, and `p + offset` stays
-                // inside (or one line past) `layer`.
-                unsafe {
-                    std::arch::x86_64::_mm_prefetch(
-                        p.wrapping_add(offset),
-                        std::arch::x86_64::_MM_HINT_T0,
-                    )
-                };
-            }
+            layer.prefetch();
+        }
+    }
+
+    /// Hints the CPU to fetch the motions the layers play (reads the layers' fields, see
+    /// [`Animator::prefetch`]). Changes nothing.
+    #[inline]
+    pub fn prefetch_motions(&self) {
+        for layer in &self.layers {
+            layer.prefetch_motions();
         }
     }
 

@@ -324,6 +324,37 @@ pub(crate) fn with_scratch<R>(rig: &Rig, f: impl FnOnce(&mut Scratch) -> R) -> R
     })
 }
 
+/// Hints the CPU to fetch the cache lines of `bytes` bytes from `p` (at least the line of
+/// `p`). Only a hint: never faults, changes nothing.
+#[inline(always)]
+pub(crate) fn prefetch_lines(p: *const u8, bytes: usize) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse"))]
+    {
+        let mut offset = 0;
+        loop {
+            // SAFETY: a prefetch is only a hint; it never faults, whatever the address.
+            unsafe {
+                std::arch::x86_64::_mm_prefetch(
+                    p.wrapping_add(offset).cast::<i8>(),
+                    std::arch::x86_64::_MM_HINT_T0,
+                )
+            };
+            offset += 64;
+            if offset >= bytes {
+                break;
+            }
+        }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse")))]
+    let _ = (p, bytes);
+}
+
+/// [`prefetch_lines`] over `x`.
+#[inline(always)]
+fn prefetch_of<T>(x: &T) {
+    prefetch_lines((x as *const T).cast(), std::mem::size_of::<T>());
+}
+
 impl Layer {
     pub(crate) fn new(rig: &Rig, spec: &LayerSpec) -> Result<Layer, AnimatorError> {
         let joints = rig.model.skeleton.joint_count();
@@ -370,6 +401,33 @@ impl Layer {
             started: 0,
             active_mask: 0,
         })
+    }
+
+    /// Hints the CPU to fetch the layer's own fields (reads nothing of the layer).
+    #[inline]
+    pub(crate) fn prefetch(&self) {
+        prefetch_of(&self.active_mask);
+        prefetch_of(&self.fade);
+        prefetch_of(&self.weight);
+        prefetch_of(&self.inertial);
+        prefetch_of(&self.old_progress);
+        prefetch_of(&self.root_delta);
+    }
+
+    /// Hints the CPU to fetch each active slot's fields and the members in use (reads the
+    /// layer's fields: call [`Layer::prefetch`] a little earlier).
+    #[inline]
+    pub(crate) fn prefetch_motions(&self) {
+        for (k, slot) in self.slots.iter().enumerate() {
+            if self.is_active(k) {
+                let start = (slot as *const Slot).cast::<u8>();
+                let end = slot.state.members[..slot.state.count.min(MAX_MEMBERS)]
+                    .as_ptr_range()
+                    .end
+                    .cast::<u8>();
+                prefetch_lines(start, end as usize - start as usize);
+            }
+        }
     }
 
     pub(crate) fn set_weight(

@@ -59,6 +59,7 @@ pub use animator::{affine_rows_bytes, AffineRows, Animator, Outputs};
 pub use error::AnimatorError;
 pub use events::{AnimatorEvent, MAX_EVENTS_PER_UPDATE};
 pub use ik_step::{IkGoal, IkJob, IkOutcome, IkStep};
+pub(crate) use layer::prefetch_lines as prefetch_bytes;
 pub use layer::{
     LayerMode, LayerSpec, LayerState, SyncMode, Transition, TransitionMode, MAX_SLOTS,
 };
@@ -83,12 +84,15 @@ pub fn update_all(animators: &mut [Animator], dt_secs: f64) {
     update_chunk(animators, dt_secs);
 }
 
-/// Updates `chunk` in order, asking for the next character's state while this one runs
+/// Updates `chunk` in order, asking for the next characters' state while this one runs
 /// (characters live apart on the heap, so the hardware prefetcher cannot guess them).
 fn update_chunk(chunk: &mut [Animator], dt_secs: f64) {
     for i in 0..chunk.len() {
-        if let Some(next) = chunk.get(i + 1) {
+        if let Some(next) = chunk.get(i + 2) {
             next.prefetch();
+        }
+        if let Some(next) = chunk.get(i + 1) {
+            next.prefetch_motions();
         }
         chunk[i].update(dt_secs);
     }

@@ -148,6 +148,15 @@ impl GraphInstance {
         }
     }
 
+    /// Hints the CPU to fetch this character's parameter values and machine states (a
+    /// crowd loop calls it for the next character while updating this one, beside
+    /// [`Animator::prefetch`]). Changes nothing.
+    #[inline]
+    pub fn prefetch(&self) {
+        crate::animator::prefetch_bytes(self.values.as_ptr().cast(), 0);
+        crate::animator::prefetch_bytes(self.machines.as_ptr().cast(), 0);
+    }
+
     /// Sets a float parameter (finite).
     pub fn set_float(&mut self, p: ParamId, value: f32) -> Result<(), GraphError> {
         let i = self.param(p, ParamKind::Float)?;

@@ -1,0 +1,184 @@
+//! The state-machine crowd of `marionette bench` (each character an animator and a graph:
+//! 4 states, a freeform 2D blend space, a phase-synced fade into it in flight) beside the
+//! two-clip crowd, timed in interleaved rounds: a target for `perf` and a quick ratio.
+//!
+//! `cargo run --release -p marionette-gltf --example state_machine_profile -- FILE [CHARACTERS] [THREADS] [ROUNDS] [sm|crowd|both]`
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use marionette_core::animator::{
+    Animator, LayerSpec, MotionId, Outputs, Play, Rig, SyncMode, Transition,
+};
+use marionette_core::crowd::{Crowd, TwoClipState};
+use marionette_core::graph::{
+    BlendSpace2D, Compare, Condition, Drive, GraphDef, GraphInstance, MachineDef, ParamDef,
+    ParamId, StateDef, TransitionDef,
+};
+use rayon::prelude::*;
+
+fn spread(i: usize) -> TwoClipState {
+    TwoClipState {
+        phase: (i as f32 * 0.618_034).fract(),
+        weight: (i as f32 * 0.381_966 + 0.25).fract(),
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let file = args
+        .get(1)
+        .cloned()
+        .unwrap_or_else(|| "/work/ozzpeer/arnaud_walk_jog_crossarms.glb".into());
+    let characters: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(10_000);
+    let threads: usize = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(2);
+    let rounds: usize = args.get(4).and_then(|a| a.parse().ok()).unwrap_or(5);
+    let which = args.get(5).cloned().unwrap_or_else(|| "both".into());
+    let model = Arc::new(marionette_gltf::load(&file).unwrap().model);
+    let (clip_a, clip_b) = (0usize, 1usize.min(model.clips.len() - 1));
+    let mut rig = Rig::new(model.clone()).unwrap();
+    let space = BlendSpace2D::freeform(&[
+        (glam::Vec2::new(0.0, 0.0), clip_a),
+        (glam::Vec2::new(1.0, 0.0), clip_b),
+        (glam::Vec2::new(0.0, 1.0), clip_b),
+        (glam::Vec2::new(1.0, 1.0), clip_a),
+    ])
+    .unwrap();
+    let plane = rig.add_blend_space_2d("bench plane", space).unwrap();
+    let blend = rig
+        .add_blend("crowd blend", &[(clip_a, 0.5), (clip_b, 0.5)], true)
+        .unwrap();
+    let rig = Arc::new(rig);
+    let (x, y, go, stop) = (ParamId(0), ParamId(1), ParamId(2), ParamId(3));
+    let state = |name: &str, motion, play, drive| StateDef {
+        name: name.into(),
+        motion,
+        play,
+        drive,
+        layer_weight: None,
+    };
+    let (ma, mb) = (MotionId(clip_a as u32), MotionId(clip_b as u32));
+    let machine = MachineDef {
+        name: "base".into(),
+        layer: 0,
+        states: vec![
+            state("A", ma, Play::repeat(1.0), Drive::Fixed),
+            state("Move", plane, Play::repeat(1.0), Drive::Space2D(x, y)),
+            state("B", mb, Play::repeat(1.0), Drive::Fixed),
+            state("Hold", mb, Play::repeat(0.5), Drive::Fixed),
+        ],
+        transitions: vec![
+            TransitionDef::new(
+                Some(0),
+                1,
+                Transition::cross_fade(1000.0).synced(SyncMode::Phase),
+            )
+            .when(Condition::Trigger(go)),
+            TransitionDef::new(Some(1), 2, Transition::cross_fade(0.3)).when(Condition::Float {
+                param: x,
+                compare: Compare::Greater,
+                value: 2.0,
+            }),
+            TransitionDef::new(Some(2), 3, Transition::cross_fade(0.3)).exit_at(4.0),
+            TransitionDef::new(None, 0, Transition::inertialize(0.2))
+                .when(Condition::Trigger(stop))
+                .priority(1),
+        ],
+        entry: 0,
+    };
+    let params = vec![
+        ParamDef::float("x", 0.0),
+        ParamDef::float("y", 0.0),
+        ParamDef::trigger("go"),
+        ParamDef::trigger("stop"),
+    ];
+    let def = Arc::new(GraphDef::new(&rig, 1, params, vec![machine]).unwrap());
+    let layers = [LayerSpec::base("base")];
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let mut chars: Vec<(Animator, GraphInstance)> = pool.install(|| {
+        (0..characters)
+            .into_par_iter()
+            .map(|i| {
+                let mut a =
+                    Animator::with_outputs(rig.clone(), &layers, Outputs::PALETTES).unwrap();
+                let mut g = GraphInstance::new(def.clone(), &mut a).unwrap();
+                let s = spread(i);
+                g.fire(go).unwrap();
+                g.set_float(x, s.weight).unwrap();
+                g.set_float(y, s.phase).unwrap();
+                g.update(&mut a, 500.0 + f64::from(s.phase));
+                (a, g)
+            })
+            .collect()
+    });
+    let states: Vec<TwoClipState> = (0..characters).map(spread).collect();
+    let mut crowd = Crowd::two_clip(rig.clone(), blend, &states).unwrap();
+    let prefetch = std::env::var_os("NO_PREFETCH").is_none();
+    let mut k = 0usize;
+    let mut sm_frame = |chars: &mut [(Animator, GraphInstance)]| {
+        k += 1;
+        chars.par_chunks_mut(64).for_each(|chunk| {
+            for i in 0..chunk.len() {
+                if prefetch {
+                    if let Some((a, g)) = chunk.get(i + 2) {
+                        a.prefetch();
+                        g.prefetch();
+                    }
+                    if let Some((a, _)) = chunk.get(i + 1) {
+                        a.prefetch_motions();
+                    }
+                }
+                let (a, g) = &mut chunk[i];
+                let wobble = ((k + i) % 16) as f32 / 16.0;
+                let _ = g.set_float(x, wobble);
+                g.update(a, 1.0 / 60.0);
+            }
+        });
+    };
+    let frames = (2_000_000 / characters.max(1)).clamp(5, 200);
+    let (mut sm_ms, mut crowd_ms) = (Vec::new(), Vec::new());
+    pool.install(|| {
+        for r in 0..rounds {
+            if which != "crowd" {
+                let t: Vec<f64> = (0..frames)
+                    .map(|_| {
+                        let s = Instant::now();
+                        sm_frame(&mut chars);
+                        s.elapsed().as_secs_f64() * 1e3
+                    })
+                    .collect();
+                sm_ms.push(median(t));
+            }
+            if which != "sm" {
+                let t: Vec<f64> = (0..frames)
+                    .map(|_| {
+                        let s = Instant::now();
+                        crowd.update(1.0 / 60.0);
+                        s.elapsed().as_secs_f64() * 1e3
+                    })
+                    .collect();
+                crowd_ms.push(median(t));
+            }
+            if !sm_ms.is_empty() && !crowd_ms.is_empty() {
+                println!(
+                    "round {r}: state machine {:.2} ms, two-clip crowd {:.2} ms, ratio {:.3}",
+                    sm_ms[r],
+                    crowd_ms[r],
+                    sm_ms[r] / crowd_ms[r]
+                );
+            } else {
+                println!("round {r}: {:?} {:?}", sm_ms.last(), crowd_ms.last());
+            }
+        }
+    });
+    let p = chars[7].0.palette(0);
+    println!("check: palette[3] = {:?}", p[3.min(p.len() - 1)].w_axis);
+}
