@@ -503,8 +503,13 @@ impl Animator {
     /// Evaluates every layer at the current time and composes them: local pose, morph
     /// weights, root motion; then model matrices and palettes.
     fn evaluate(&mut self) {
-        let rig = self.rig.clone();
-        with_scratch(&rig, |s| self.evaluate_with(&rig, s));
+        // Not `self.rig.clone()`: every character's update would then write the rig's
+        // shared reference count, a cache line that threads updating a crowd contend for.
+        // SAFETY: the rig lives in its own allocation, kept alive by `self.rig`, which
+        // `evaluate_with` never replaces; `&mut self` there reaches the `Arc` pointer, not
+        // the `Rig` behind it, so the shared borrow aliases nothing it writes.
+        let rig: &Rig = unsafe { &*Arc::as_ptr(&self.rig) };
+        with_scratch(rig, |s| self.evaluate_with(rig, s));
     }
 
     fn evaluate_with(&mut self, rig: &Rig, s: &mut Scratch) {

@@ -12,7 +12,7 @@ use crate::soa::{
 use super::error::{finite, within, AnimatorError};
 use super::events::EventSink;
 use super::inertial::Inertialization;
-use super::motion::{sample_member, MotionState, Play};
+use super::motion::{sample_member, sample_member_at, MotionState, Play};
 use super::rig::{MotionId, MotionKind, Rig, MAX_MEMBERS};
 use super::root_motion::{MotionSum, RootMotion};
 use super::sample::sample_weights;
@@ -20,6 +20,36 @@ use super::sample::sample_weights;
 /// Most motions one layer plays at once (a transition interrupted by another keeps both
 /// sources fading out; past this the faintest source is dropped).
 pub const MAX_SLOTS: usize = 4;
+
+/// Distinct samples one layer evaluation keeps to share them between slots and members
+/// (more take the general path).
+pub(crate) const SHARED_POSES: usize = 4;
+
+/// The shared-sample path's switch and counter, for the tests that hold it to the general
+/// path (always on, counting nothing, outside tests).
+pub(crate) mod shared {
+    #[cfg(test)]
+    thread_local! {
+        pub(crate) static OFF: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+        pub(crate) static RUNS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+    }
+
+    /// Whether evaluations may share samples.
+    #[inline(always)]
+    pub(crate) fn enabled() -> bool {
+        #[cfg(test)]
+        return !OFF.with(std::cell::Cell::get);
+        #[cfg(not(test))]
+        true
+    }
+
+    /// Counts a shared evaluation.
+    #[inline(always)]
+    pub(crate) fn count() {
+        #[cfg(test)]
+        RUNS.with(|r| r.set(r.get() + 1));
+    }
+}
 
 /// Intervals of the Simpson rule that integrates a sync group's phase across a fade.
 const SIMPSON_INTERVALS: usize = 16;
@@ -270,6 +300,8 @@ pub(crate) struct Scratch {
     pub ref_accum: Vec<SoaAccum>,
     pub reference: Vec<SoaTransform>,
     pub ref_weights: Vec<f32>,
+    /// The distinct samples of a shared evaluation, [`SHARED_POSES`] poses one after another.
+    pub samples: Vec<SoaTransform>,
     /// Local pose and model matrices of animators that do not keep them.
     pub local: Vec<SoaTransform>,
     pub model: Vec<glam::Mat4>,
@@ -298,6 +330,11 @@ impl Scratch {
         fit(&mut self.ref_accum, groups, SoaAccum::ZERO);
         fit(&mut self.reference, groups, SoaTransform::IDENTITY);
         fit(&mut self.ref_weights, weights, 0.0);
+        fit(
+            &mut self.samples,
+            SHARED_POSES * groups,
+            SoaTransform::IDENTITY,
+        );
         fit(&mut self.local, groups, SoaTransform::IDENTITY);
         fit(&mut self.model, joints, glam::Mat4::IDENTITY);
         let largest = rig
@@ -874,6 +911,20 @@ impl Layer {
         let mut taken = 0usize;
         let mut pair_weights = [0.0f32; 2];
         self.reference_clip = None;
+        if !direct && !pair && !additive && shared::enabled() {
+            if let Some((weight_sum, root)) = self.evaluate_shared(rig, &order, several, scratch) {
+                normalize_weights(
+                    &mut scratch.layer_weights,
+                    weight_sum,
+                    rig.model.rest_weights(),
+                );
+                self.inertial.apply(now, &mut scratch.layer_pose);
+                let delta = root.finish_weighted();
+                self.root_weight = if delta.is_some() { 1.0 } else { 0.0 };
+                self.root_delta = delta.unwrap_or(RootMotion::IDENTITY);
+                return;
+            }
+        }
         if !direct && !pair {
             scratch.layer_accum.fill(SoaAccum::ZERO);
             if additive {
@@ -1016,6 +1067,158 @@ impl Layer {
         let delta = root.finish_weighted();
         self.root_weight = if delta.is_some() { 1.0 } else { 0.0 };
         self.root_delta = delta.unwrap_or(RootMotion::IDENTITY);
+    }
+
+    /// [`Layer::evaluate`] of an override layer blending several samples, each distinct
+    /// sample (clip and local time) taken once: a clip the fading source and a blend-space
+    /// target both play in phase, a clip on two points of a space. The blend is the
+    /// general path's, so are the bits. Returns the morph-weight sum and the root motion,
+    /// with `scratch.layer_pose` and `scratch.layer_weights` written; `None`, having
+    /// changed nothing, when the distinct samples are more than [`SHARED_POSES`].
+    fn evaluate_shared(
+        &mut self,
+        rig: &Rig,
+        order: &[Option<usize>; MAX_SLOTS],
+        several: bool,
+        scratch: &mut Scratch,
+    ) -> Option<(f32, MotionSum)> {
+        // Which distinct sample each member takes, by (clip, local time bits).
+        let mut keys = [(u32::MAX, 0u32); SHARED_POSES];
+        let mut distinct = 0usize;
+        let mut which = [[0u8; MAX_MEMBERS]; MAX_SLOTS];
+        let mut locals = [[0f32; MAX_MEMBERS]; MAX_SLOTS];
+        for &k in order.iter().flatten() {
+            let slot = &self.slots[k];
+            for (i, m) in slot.state.members().iter().enumerate() {
+                if slot.weight * m.weight <= 0.0 {
+                    continue;
+                }
+                let local = m.local_secs(m.progress_secs) as f32;
+                let key = (m.clip, local.to_bits());
+                let p = match keys[..distinct].iter().position(|&x| x == key) {
+                    Some(p) => p,
+                    None if distinct < SHARED_POSES => {
+                        keys[distinct] = key;
+                        distinct += 1;
+                        distinct - 1
+                    }
+                    None => return None,
+                };
+                which[k][i] = p as u8;
+                locals[k][i] = local;
+            }
+        }
+        shared::count();
+        let groups = rig.rest.len();
+        let offsets = rig.model.weight_offsets();
+        let mut cursors = [None; SHARED_POSES];
+        let mut deltas = [None; SHARED_POSES];
+        let mut weight_sum = 0.0f32;
+        let mut root = MotionSum::default();
+        let samples = &mut scratch.samples;
+        for &k in order.iter().flatten() {
+            let slot = &mut self.slots[k];
+            let slot_weight = slot.weight;
+            let mut motion = MotionSum::default();
+            for (i, m) in slot.state.members_mut().iter_mut().enumerate() {
+                let w = slot_weight * m.weight;
+                if w <= 0.0 {
+                    m.root_valid = false;
+                    continue;
+                }
+                let clip = &rig.clips[m.clip as usize];
+                let p = usize::from(which[k][i]);
+                let d = match cursors[p] {
+                    // Taken already: the same bits; the cursor where that sample left it.
+                    Some(c) => {
+                        m.cursor = c;
+                        deltas[p]
+                    }
+                    None => {
+                        let pose = &mut samples[p * groups..(p + 1) * groups];
+                        let mut cursor = m.cursor;
+                        let d = sample_member_at(rig, m, &mut cursor, locals[k][i], pose);
+                        m.cursor = cursor;
+                        cursors[p] = Some(cursor);
+                        deltas[p] = d;
+                        d
+                    }
+                };
+                if let (Some(d), Some(r)) = (d, clip.root) {
+                    let n = m.root_pass(m.progress_secs);
+                    if m.root_valid {
+                        let delta = m
+                            .root
+                            .inverse()
+                            .then(&r.loop_motion.pow(n - m.root_pass))
+                            .then(&d);
+                        motion.add(&delta, m.weight * m.mask_root(rig));
+                    }
+                    m.root = d;
+                    m.root_pass = n;
+                    m.root_valid = true;
+                }
+                weight_sum += w;
+                if clip.weights.weights.is_empty() {
+                    for (o, &x) in scratch
+                        .layer_weights
+                        .iter_mut()
+                        .zip(rig.model.rest_weights())
+                    {
+                        *o += w * x;
+                    }
+                    continue;
+                }
+                scratch.weights.copy_from_slice(rig.model.rest_weights());
+                sample_weights(&clip.weights, locals[k][i], offsets, &mut scratch.weights);
+                for (o, &x) in scratch.layer_weights.iter_mut().zip(&scratch.weights) {
+                    *o += w * x;
+                }
+            }
+            if let Some(m) = motion.finish_weighted() {
+                root.add(&m, slot_weight);
+            }
+        }
+        // The blend, as the general path's: per slot, its members directly (weights × the
+        // slot's), or a multi-clip motion among several blended on its own first.
+        let samples = &scratch.samples;
+        let pose_of = |p: u8| &samples[usize::from(p) * groups..(usize::from(p) + 1) * groups];
+        scratch.layer_accum.fill(SoaAccum::ZERO);
+        for &k in order.iter().flatten() {
+            let slot = &self.slots[k];
+            let nested = several && !slot.state.is_single_clip();
+            if nested {
+                scratch.accum.fill(SoaAccum::ZERO);
+            }
+            for (i, m) in slot.state.members().iter().enumerate() {
+                let w = slot.weight * m.weight;
+                if w <= 0.0 {
+                    continue;
+                }
+                let pose = pose_of(which[k][i]);
+                if nested {
+                    accumulate_soa(&mut scratch.accum, pose, m.weight, m.mask(rig));
+                } else {
+                    accumulate_soa(&mut scratch.layer_accum, pose, w, m.mask(rig));
+                }
+            }
+            if nested {
+                finish_accum_soa(
+                    &scratch.accum,
+                    &rig.rest,
+                    DEFAULT_BLEND_THRESHOLD,
+                    &mut scratch.pose,
+                );
+                accumulate_soa(&mut scratch.layer_accum, &scratch.pose, slot.weight, None);
+            }
+        }
+        finish_accum_soa(
+            &scratch.layer_accum,
+            &rig.rest,
+            DEFAULT_BLEND_THRESHOLD,
+            &mut scratch.layer_pose,
+        );
+        Some((weight_sum, root))
     }
 
     /// The layer's output `ahead_secs` from now (with any inertialization offset) into

@@ -54,6 +54,8 @@ mod rig;
 pub mod root_motion;
 mod sample;
 mod sequence;
+#[cfg(test)]
+mod shared_tests;
 
 pub use animator::{affine_rows_bytes, AffineRows, Animator, Outputs};
 pub use error::AnimatorError;

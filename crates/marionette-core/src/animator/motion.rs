@@ -350,9 +350,20 @@ pub(crate) fn sample_member(
     progress_secs: f64,
     pose: &mut [SoaTransform],
 ) -> Option<RootMotion> {
-    let clip = &rig.clips[member.clip as usize];
     let local = member.local_secs(progress_secs) as f32;
-    sample_soa(&clip.soa, cursor, local, pose);
+    sample_member_at(rig, member, cursor, local, pose)
+}
+
+/// [`sample_member`] at clip-local time `local_secs`.
+pub(crate) fn sample_member_at(
+    rig: &Rig,
+    member: &Member,
+    cursor: &mut SoaCursor,
+    local_secs: f32,
+    pose: &mut [SoaTransform],
+) -> Option<RootMotion> {
+    let clip = &rig.clips[member.clip as usize];
+    sample_soa(&clip.soa, cursor, local_secs, pose);
     let (Some(extractor), Some(root)) = (&rig.root_motion, &clip.root) else {
         return None;
     };
