@@ -122,17 +122,21 @@ fn main() {
     let states: Vec<TwoClipState> = (0..characters).map(spread).collect();
     let mut crowd = Crowd::two_clip(rig.clone(), blend, &states).unwrap();
     let prefetch = std::env::var_os("NO_PREFETCH").is_none();
+    let dist: usize = std::env::var("PF_DIST")
+        .ok()
+        .and_then(|d| d.parse().ok())
+        .unwrap_or(1);
     let mut k = 0usize;
     let mut sm_frame = |chars: &mut [(Animator, GraphInstance)]| {
         k += 1;
         chars.par_chunks_mut(64).for_each(|chunk| {
             for i in 0..chunk.len() {
                 if prefetch {
-                    if let Some((a, g)) = chunk.get(i + 2) {
+                    if let Some((a, g)) = chunk.get(i + 2 * dist) {
                         a.prefetch();
                         g.prefetch();
                     }
-                    if let Some((a, _)) = chunk.get(i + 1) {
+                    if let Some((a, _)) = chunk.get(i + dist) {
                         a.prefetch_motions();
                     }
                 }

@@ -95,8 +95,13 @@ pub fn finish_accum_soa(
         let fill = Vec4::select(a.weight.cmplt(thr), thr - a.weight, Vec4::ZERO);
         let mut a = *a;
         // Adding 0 changes nothing; the total becomes `Σw + fill`, the very sum the scale
-        // of an identity lane reaches, so padding lanes divide back to exactly 1.
-        accumulate_group(&mut a, r, fill);
+        // of an identity lane reaches, so padding lanes divide back to exactly 1. Where
+        // every lane has its weight (the usual case), nothing is added at all: an
+        // accumulator built from `SoaAccum::ZERO` holds no −0, so `+ rest · 0` would
+        // change no bit.
+        if fill.cmpne(Vec4::ZERO).any() {
+            accumulate_group(&mut a, r, fill);
+        }
         let w = a.weight;
         let div = |v: &SoaVec3| SoaVec3 {
             x: v.x / w,
