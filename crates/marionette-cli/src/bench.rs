@@ -778,8 +778,10 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
 /// (60 Hz) of characters each running a graph of 4 states — `Move` (a freeform 2D blend
 /// space over clips `a` and `b`, driven by two floats set every frame), `A`, `B`, `Hold` —
 /// with an `A → Move` transition in flight (phase-synced, half-way through a 1,000 s fade),
-/// the graph choosing transitions and driving the space on every update. Models without
-/// skins give no rows.
+/// the graph choosing transitions and driving the space on every update; the loop asks for
+/// the next characters' state while one updates ([`Animator::prefetch`],
+/// [`Animator::prefetch_motions`], `GraphInstance::prefetch`). Models without skins give
+/// no rows.
 fn state_machine_crowd(
     model: &Arc<marionette_core::Model>,
     clip_a: usize,
