@@ -782,8 +782,10 @@ pub fn run(args: &BenchArgs) -> Result<(), String> {
 /// (60 Hz) of characters each running a graph of 4 states — `Move` (a freeform 2D blend
 /// space over clips `a` and `b`, driven by two floats set every frame), `A`, `B`, `Hold` —
 /// with an `A → Move` transition in flight (phase-synced, half-way through a 1,000 s fade),
-/// the graph choosing transitions and driving the space on every update. Models without
-/// skins give no rows.
+/// the graph choosing transitions and driving the space on every update; the loop asks for
+/// the next characters' state while one updates ([`Animator::prefetch`],
+/// [`Animator::prefetch_motions`], `GraphInstance::prefetch`). Models without skins give
+/// no rows.
 fn state_machine_crowd(
     model: &Arc<marionette_core::Model>,
     clip_a: usize,
@@ -870,7 +872,16 @@ fn state_machine_crowd(
     };
     let frame = |chars: &mut [(Animator, GraphInstance)], k: usize| {
         chars.par_chunks_mut(64).for_each(|chunk| {
-            for (i, (a, g)) in chunk.iter_mut().enumerate() {
+            for i in 0..chunk.len() {
+                // The next characters' state is fetched while this one updates.
+                if let Some((a, g)) = chunk.get(i + 2) {
+                    a.prefetch();
+                    g.prefetch();
+                }
+                if let Some((a, _)) = chunk.get(i + 1) {
+                    a.prefetch_motions();
+                }
+                let (a, g) = &mut chunk[i];
                 // The game moves the stick a little each frame (x stays below 2: the fade
                 // into the space stays in flight).
                 let wobble = ((k + i) % 16) as f32 / 16.0;
