@@ -1,7 +1,7 @@
 //! Small rotation helpers shared by the IK jobs: no trigonometry, robust at the
 //! degenerate cases (zero vectors, opposite vectors, singular matrices).
 
-use glam::{Affine3A, Mat3A, Mat4, Quat, Vec3A};
+use glam::{Affine3A, Mat3A, Mat4, Quat, Vec3A, Vec4};
 
 /// The affine part of a model matrix (its last row is (0, 0, 0, 1) for every joint).
 #[inline(always)]
@@ -142,4 +142,45 @@ pub(crate) fn weighted(q: Quat, weight: f32) -> Quat {
 #[inline(always)]
 pub(crate) fn rotate_cos_sin(axis: Vec3A, cos: f32, sin: f32, v: Vec3A) -> Vec3A {
     v * cos + axis.cross(v) * sin + axis * (axis.dot(v) * (1.0 - cos))
+}
+
+/// Four square roots at once (one packed instruction where the target has one).
+#[inline(always)]
+pub(crate) fn sqrt4(v: Vec4) -> Vec4 {
+    Vec4::new(v.x.sqrt(), v.y.sqrt(), v.z.sqrt(), v.w.sqrt())
+}
+
+/// Four dot products at once: lane `i` is `a[i] · b[i]` (the products transposed and
+/// summed, rather than four horizontal sums).
+#[inline(always)]
+pub(crate) fn dot4(a: [Vec3A; 4], b: [Vec3A; 4]) -> Vec4 {
+    let p = Mat4::from_cols(
+        (a[0] * b[0]).extend(0.0),
+        (a[1] * b[1]).extend(0.0),
+        (a[2] * b[2]).extend(0.0),
+        (a[3] * b[3]).extend(0.0),
+    )
+    .transpose();
+    p.x_axis + p.y_axis + p.z_axis
+}
+
+/// The unit quaternion of the rotation that takes the orthonormal pair (`f0`, `f1`) onto
+/// the orthonormal pair (`g0`, `g1`), unnormalized: `4w · q` from the rotation matrix
+/// `Σ gₖ fₖᵀ` (frames completed by `f0 × f1`, `g0 × g1`), whose last lane is `1 + trace`.
+/// Accurate where that lane is not small (turns well short of a half turn); the caller
+/// checks it and divides by the length.
+#[inline(always)]
+pub(crate) fn frame_turn(f0: Vec3A, f1: Vec3A, g0: Vec3A, g1: Vec3A) -> Vec4 {
+    let (f2, g2) = (f0.cross(f1), g0.cross(g1));
+    let d = dot4([f0, f1, f2, f2], [g0, g1, g2, g2]);
+    let v = f0.cross(g0) + f1.cross(g1) + f2.cross(g2);
+    v.extend(1.0 + d.x + d.y + d.z)
+}
+
+/// `(x · g, y · g, z · g)`: `g` through the transpose of the matrix of columns `x`, `y`,
+/// `z` (products transposed and summed).
+#[inline(always)]
+pub(crate) fn transpose_mul(x: Vec3A, y: Vec3A, z: Vec3A, g: Vec3A) -> Vec3A {
+    let p = Mat3A::from_cols(x * g, y * g, z * g).transpose();
+    p.x_axis + p.y_axis + p.z_axis
 }

@@ -8,11 +8,12 @@
 //! twist is asked for: the middle joint's angle change is built from the cosines and sines
 //! of the law of cosines in factored form, quaternions from half-angle forms.
 
-use glam::{Affine3A, Mat4, Quat, Vec3, Vec3A};
+use glam::{Affine3A, Mat4, Quat, Vec3, Vec3A, Vec4};
 
 use super::error::{check_finite, check_joint, check_unit, IkError};
 use super::math::{
-    affine, arc_with_len, axis_cos_sin, inverse, inverse3, rotate_cos_sin, turn_about, weighted,
+    affine, arc_with_len, axis_cos_sin, dot4, frame_turn, inverse, inverse3, rotate_cos_sin, sqrt4,
+    transpose_mul, turn_about, weighted,
 };
 use crate::skeleton::{JointIndex, Skeleton};
 
@@ -207,6 +208,177 @@ pub fn two_bone(
     {
         return TwoBoneCorrection::NONE;
     }
+    if let Some(c) = solve_bent(start, mid, end, settings, goal) {
+        return c;
+    }
+    solve_general(start, mid, end, settings, goal)
+}
+
+/// The common case, a bent chain with a pole off the target line, on a short critical
+/// path: the square roots and reciprocals of independent lengths taken four at a time,
+/// the middle joint's hinge in its own space straight from the model-space bones, and
+/// both corrections assembled from half angles, so that only one packed square root and
+/// one packed reciprocal wait on the softened target distance. `None` where a degenerate
+/// case needs [`solve_general`] (aligned bones, zero lengths, pole along the target, a
+/// start turn near a half turn, singular matrices); the two agree elsewhere to f32
+/// rounding.
+#[inline(always)]
+fn solve_bent(
+    start: &Mat4,
+    mid: &Mat4,
+    end: &Mat4,
+    settings: &TwoBoneSettings,
+    goal: &TwoBoneGoal,
+) -> Option<TwoBoneCorrection> {
+    let (sx, sy, sz) = (
+        Vec3A::from_vec4(start.x_axis),
+        Vec3A::from_vec4(start.y_axis),
+        Vec3A::from_vec4(start.z_axis),
+    );
+    let st = Vec3A::from_vec4(start.w_axis);
+    // Model-space offsets from the start.
+    let mid_o = Vec3A::from_vec4(mid.w_axis) - st;
+    let end_o = Vec3A::from_vec4(end.w_axis) - st;
+    let target_o = Vec3A::from(goal.target) - st;
+    // The bones' plane normal, model space, made exactly perpendicular to the second bone
+    // (a normal of nearly aligned bones is only known to f32 rounding over its length,
+    // and the middle joint must turn about an axis perpendicular to the bone it moves).
+    let (mx, my, mz) = (
+        Vec3A::from_vec4(mid.x_axis),
+        Vec3A::from_vec4(mid.y_axis),
+        Vec3A::from_vec4(mid.z_axis),
+    );
+    let bone_o = end_o - mid_o;
+    let g = end_o.cross(mid_o);
+    let g = g - bone_o * (bone_o.dot(g) / bone_o.length_squared());
+    // The normal in the middle joint's space, through the transposed frame (its inverse
+    // up to a positive scale, the hierarchy between start and middle joint being a
+    // similarity), oriented like the mid axis; and in start space, `n = Sᵀg / det`
+    // (the normal of the start-space bones, the same direction to rounding).
+    let k = transpose_mul(mx, my, mz, g);
+    let mid_det = mx.dot(my.cross(mz));
+    let sigma = if k.dot(Vec3A::from(settings.mid_axis)) < 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    // Into start space through the adjugate, then 1/det.
+    let (c0, c1, c2) = (sy.cross(sz), sz.cross(sx), sx.cross(sy));
+    let det = sx.dot(c0);
+    if det == 0.0 || !det.is_finite() || mid_det == 0.0 || !mid_det.is_finite() {
+        return None;
+    }
+    let adj = glam::Mat3A::from_cols(c0, c1, c2).transpose();
+    let r = 1.0 / det;
+    let m = adj.mul_vec3a(mid_o) * r;
+    let e = adj.mul_vec3a(end_o) * r;
+    let t = adj.mul_vec3a(target_o) * r;
+    let pole = adj.mul_vec3a(Vec3A::from(goal.pole)) * r;
+    let n = transpose_mul(sx, sy, sz, g) * r;
+    // The hinge's sign in start space follows the determinant's.
+    let sigma_ss = if det < 0.0 { -sigma } else { sigma };
+
+    let v = e - m;
+    let reference = t.cross(pole);
+    let l2 = dot4([m, v, t, n], [m, v, t, n]);
+    let (a2, b2, d0_2, n2) = (l2.x, l2.y, l2.z, l2.w);
+    let w2 = dot4([m, reference, pole, k], [v, reference, pole, k]);
+    let (mv, ref2, pole2, k2) = (w2.x, w2.y, w2.z, w2.w);
+    let ab2 = a2 * b2;
+    if !(n2 > 1e-10 * ab2 && d0_2 > 0.0 && ref2 > 1e-12 * d0_2 * pole2 && k2 > 0.0) {
+        return None;
+    }
+    let len = sqrt4(Vec4::new(a2, b2, d0_2, n2));
+    let (a, b, d0, n_len) = (len.x, len.y, len.z, len.w);
+    let inv = Vec4::ONE / Vec4::new(a, d0, n_len, ref2.sqrt());
+    let m_dir = m * inv.x;
+    let t_dir = t * inv.y;
+    let hinge = n * (sigma_ss * inv.z);
+    let p_dir = reference * inv.w;
+
+    // The start turn that takes the mid direction onto the target and the hinge onto
+    // the plane normal; the turn about that normal by the triangle's angle at the start
+    // follows once the distance is known.
+    let q0 = frame_turn(m_dir, hinge, t_dir, p_dir);
+    if q0.w < 0.25 {
+        return None;
+    }
+    // p̂ ⊗ q0 (p̂ a pure quaternion), so that (cos, sin)(β/2) combine q0 and it linearly.
+    let pq0 = Quat::from_xyzw(p_dir.x, p_dir.y, p_dir.z, 0.0) * Quat::from_vec4(q0);
+    let k0_2 = q0.length_squared();
+
+    // Current signed angle θ0 at the middle joint (u = −m, v), as a half-angle pair
+    // proportional to (cos, sin)(θ0/2): (ab + u·v, sin·ab) up to 90°, (sin·ab, ab − u·v)
+    // beyond.
+    let ab = a * b;
+    let uv = -mv;
+    let sn = sigma_ss * n_len;
+    let (h0c, h0s) = if uv >= 0.0 {
+        (ab + uv, sn)
+    } else {
+        (sn, ab - uv)
+    };
+    let hinge_mid = k * (sigma / k2.sqrt());
+    // (cos, sin)(θ1/2 − θ0/2) = C1·(h0c, −h0s) + S1·(h0s, h0c).
+    let z1 = (hinge_mid * -h0s).extend(h0c);
+    let z2 = (hinge_mid * h0c).extend(h0s);
+    let h0_2 = h0c * h0c + h0s * h0s;
+
+    // Softened distance (ozz's 1 − 3⁴/(α + 3)⁴ approach to the full length), branch-free:
+    // d = chain − 81·ds⁵ / (d0 − soften_len + 3·ds)⁴.
+    let chain = a + b;
+    let diff = (a - b).abs();
+    let soften_len = chain * settings.soften.clamp(0.0, 1.0);
+    let ds = chain - soften_len;
+    let x = d0 - soften_len + 3.0 * ds;
+    let x2 = x * x;
+    let ds2 = ds * ds;
+    let softened = chain - 81.0 * ds2 * ds2 * ds / (x2 * x2);
+    let d = if d0 > soften_len && ds > 0.0 {
+        softened
+    } else {
+        d0
+    };
+    let reached = d0 <= soften_len && d0 > diff && goal.weight >= 1.0;
+
+    // Half angles from the law of cosines in factored form, each up to the common factor
+    // 2·sqrt(ab) (mid) or 2·sqrt(aL) (start) that the final normalization removes:
+    // 4ab·cos²(θ1/2) = (a + b)² − d², 4ab·sin²(θ1/2) = d² − (a − b)², and at the start
+    // 4aL·cos²(β/2) = (a + L)² − b², 4aL·sin²(β/2) = b² − (a − L)².
+    let ab4 = 4.0 * ab;
+    let p = ((chain - d) * (chain + d)).max(0.0).min(ab4);
+    let q = ((d - diff) * (d + diff)).max(0.0).min(ab4);
+    let l = d.max(diff).min(chain);
+    let cb = ((a + l - b) * (a + l + b)).max(0.0);
+    let sb = ((b - a + l) * (b + a - l)).max(0.0);
+    let half = sqrt4(Vec4::new(p, q, cb, sb));
+    let norm = Vec4::ONE / sqrt4(Vec4::new((p + q) * h0_2, (cb + sb) * k0_2, 1.0, 1.0));
+    let mid_rot = Quat::from_vec4((z1 * half.x + z2 * half.y) * norm.x);
+    let mut start_rot = Quat::from_vec4((q0 * half.z + Vec4::from(pq0) * half.w) * norm.y);
+    if !(norm.x.is_finite() && norm.y.is_finite()) {
+        return None;
+    }
+    if goal.twist_rad != 0.0 {
+        start_rot = Quat::from_axis_angle(Vec3::from(t_dir), goal.twist_rad) * start_rot;
+    }
+    Some(TwoBoneCorrection {
+        start: weighted(start_rot, goal.weight),
+        mid: weighted(mid_rot, goal.weight),
+        reached,
+    })
+}
+
+/// Every case, degenerate ones included: the chain solved in the start joint's space
+/// from full inverses.
+#[cold]
+#[inline(never)]
+fn solve_general(
+    start: &Mat4,
+    mid: &Mat4,
+    end: &Mat4,
+    settings: &TwoBoneSettings,
+    goal: &TwoBoneGoal,
+) -> TwoBoneCorrection {
     let start = affine(start);
     let mid = affine(mid);
     let Some(inv_start) = inverse(&start) else {
