@@ -2,10 +2,12 @@
 //! axis (from an optional offset) at a model-space target, keeping a joint-space up axis
 //! towards a pole (ozz-animation's `IKAimJob` parameters).
 
-use glam::{Mat4, Quat, Vec3, Vec3A};
+use glam::{Mat3A, Mat4, Quat, Vec3, Vec3A};
 
 use super::error::{check_finite, check_joint, check_unit, IkError};
-use super::math::{affine, arc_with_len, inverse, turn_about, weighted};
+use super::math::{
+    affine, arc_with_len, dot4, frame_turn_any, inverse, rsqrt4, turn_about, weighted,
+};
 use crate::skeleton::{JointIndex, Skeleton};
 
 /// What the game asks of an aiming joint this frame (model space).
@@ -118,6 +120,79 @@ impl AimIk {
 /// honoured.
 #[must_use]
 pub fn aim(joint: &Mat4, axes: &AimAxes, goal: &AimGoal) -> AimCorrection {
+    if let Some(c) = aim_turned(joint, axes, goal) {
+        return c;
+    }
+    aim_general(joint, axes, goal)
+}
+
+/// The common case on a short critical path: the target and pole into joint space
+/// through the adjugate, and the correction as the one rotation that takes the aim
+/// direction and the up plane's normal onto the target direction and the pole plane's
+/// normal ([`frame_turn_any`]), with one packed square root and reciprocal for the three
+/// lengths. `None` where [`aim_general`] must decide (target inside the offset's sphere
+/// or on the joint, up or pole along the aim, a singular or
+/// non-finite joint, a non-finite goal); the two agree elsewhere to f32 rounding.
+#[inline(always)]
+fn aim_turned(joint: &Mat4, axes: &AimAxes, goal: &AimGoal) -> Option<AimCorrection> {
+    let (jx, jy, jz) = (
+        Vec3A::from_vec4(joint.x_axis),
+        Vec3A::from_vec4(joint.y_axis),
+        Vec3A::from_vec4(joint.z_axis),
+    );
+    let (c0, c1, c2) = (jy.cross(jz), jz.cross(jx), jx.cross(jy));
+    let det = jx.dot(c0);
+    if det == 0.0 || !det.is_finite() {
+        return None;
+    }
+    // Joint space up to the positive factor |det| (directions need only the sign).
+    let adj = Mat3A::from_cols(c0, c1, c2).transpose();
+    let sign = 1.0f32.copysign(det);
+    let to_target = adj.mul_vec3a(Vec3A::from(goal.target) - Vec3A::from_vec4(joint.w_axis)) * sign;
+    let pole = adj.mul_vec3a(Vec3A::from(goal.pole)) * sign;
+    let forward = Vec3A::from(axes.forward);
+    let up = Vec3A::from(axes.up);
+    let t2 = to_target.length_squared();
+    // The aim direction: `forward` itself without an offset, else the point of the ray
+    // offset + s·forward at the target's distance from the joint.
+    let (aim_dir, t2_ok) = if axes.offset == Vec3::ZERO {
+        (forward, t2 > 0.0)
+    } else {
+        let offset = Vec3A::from(axes.offset);
+        let r2 = t2 * (1.0 / (det * det));
+        let along = forward.dot(offset);
+        let across2 = offset.length_squared() - along * along;
+        let dir = offset + forward * ((r2 - across2).max(0.0).sqrt() - along);
+        (dir, t2 > 0.0 && across2 <= r2)
+    };
+    let n_up = up.cross(aim_dir);
+    let n_pole = pole.cross(to_target);
+    let l2 = dot4(
+        [to_target, n_up, n_pole, aim_dir],
+        [to_target, n_up, n_pole, aim_dir],
+    );
+    let (up2, pole2) = (up.length_squared(), pole.length_squared());
+    if !(t2_ok && l2.y > 1e-12 * up2 * l2.w && l2.z > 1e-12 * pole2 * t2 && l2.z < f32::INFINITY) {
+        return None;
+    }
+    let inv = rsqrt4(l2);
+    let t_dir = to_target * inv.x;
+    let q = frame_turn_any(aim_dir * inv.w, n_up * inv.y, t_dir, n_pole * inv.z);
+    let mut q = Quat::from_vec4(q);
+    if goal.twist_rad != 0.0 {
+        q = Quat::from_axis_angle(Vec3::from(t_dir), goal.twist_rad) * q;
+    }
+    Some(AimCorrection {
+        rotation: weighted(q, goal.weight),
+        reached: true,
+    })
+}
+
+/// Every case, degenerate ones included: the solve from the joint's full inverse, the
+/// aim direction turned onto the target, then about it towards the pole.
+#[cold]
+#[inline(never)]
+fn aim_general(joint: &Mat4, axes: &AimAxes, goal: &AimGoal) -> AimCorrection {
     let none = AimCorrection {
         rotation: Quat::IDENTITY,
         reached: false,

@@ -184,3 +184,68 @@ pub(crate) fn transpose_mul(x: Vec3A, y: Vec3A, z: Vec3A, g: Vec3A) -> Vec3A {
     let p = Mat3A::from_cols(x * g, y * g, z * g).transpose();
     p.x_axis + p.y_axis + p.z_axis
 }
+
+/// [`frame_turn`] for turns of any angle, half turns included, as a unit quaternion to
+/// within 1e-6. Of the rotation `R` and `R` composed with the half turns about `f0`, `f1`
+/// and `f0 × f1` (the same sums with signs flipped), the one whose `1 + trace` is largest
+/// is taken — at least 1, as the four sum to 4 — and the half turn undone:
+/// `q ∝ W ⊗ f⁻¹`, of length `2·sqrt(1 + trace)` for orthonormal pairs. Branch-free.
+#[inline(always)]
+pub(crate) fn frame_turn_any(f0: Vec3A, f1: Vec3A, g0: Vec3A, g1: Vec3A) -> Vec4 {
+    let (f2, g2) = (f0.cross(f1), g0.cross(g1));
+    let d = dot4([f0, f1, f2, f2], [g0, g1, g2, g2]);
+    let (c0, c1, c2) = (f0.cross(g0), f1.cross(g1), f2.cross(g2));
+    // 1 + trace for signs (+, +, +), (+, −, −), (−, +, −), (−, −, +) on (g0, g1, g2).
+    let w = Vec4::ONE
+        + Vec4::new(1.0, 1.0, -1.0, -1.0) * d.x
+        + Vec4::new(1.0, -1.0, 1.0, -1.0) * d.y
+        + Vec4::new(1.0, -1.0, -1.0, 1.0) * d.z;
+    let half_inv_len = rsqrt4(w) * 0.5;
+    let high = w.z.max(w.w) > w.x.max(w.y);
+    let odd = if high { w.w > w.z } else { w.y > w.x };
+    let s0 = if high { -1.0 } else { 1.0 };
+    let s1 = if odd { -1.0 } else { 1.0 };
+    let s2 = s0 * s1;
+    let v = c0 * s0 + c1 * s1 + c2 * s2;
+    let (ww, scale) = match (high, odd) {
+        (false, false) => (w.x, half_inv_len.x),
+        (false, true) => (w.y, half_inv_len.y),
+        (true, false) => (w.z, half_inv_len.z),
+        (true, true) => (w.w, half_inv_len.w),
+    };
+    // The half turn's axis (zero for none): f0, f1, f2 for (+, −, −), (−, +, −), (−, −, +).
+    let f = match (high, odd) {
+        (false, false) => Vec3A::ZERO,
+        (false, true) => f0,
+        (true, false) => f1,
+        (true, true) => f2,
+    };
+    let keep = if high || odd { 0.0 } else { 1.0 };
+    // (v, w) ⊗ (f, 0) = (w f + v × f, −v · f), plus (v, w) itself where there is no turn.
+    (v * keep + f * ww + v.cross(f)).extend(ww * keep - v.dot(f)) * scale
+}
+
+/// Four reciprocal square roots at once, to a relative error below 5e-7: the hardware
+/// estimate (SSE `rsqrtps`, within 1.5·2⁻¹² by its specification) refined by one Newton
+/// step (error then ≈ 1.5·e², 2e-7, plus rounding); `1 / sqrt` elsewhere.
+#[inline(always)]
+pub(crate) fn rsqrt4(v: Vec4) -> Vec4 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse"))]
+    {
+        use std::arch::x86_64::{__m128, _mm_rsqrt_ps};
+        // SAFETY: `[f32; 4]` and `__m128` have the same size, and every bit pattern is
+        // valid for both.
+        let y: [f32; 4] = unsafe {
+            std::mem::transmute::<__m128, [f32; 4]>(_mm_rsqrt_ps(std::mem::transmute::<
+                [f32; 4],
+                __m128,
+            >(v.to_array())))
+        };
+        let y = Vec4::from_array(y);
+        y * (1.5 - 0.5 * v * y * y)
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse")))]
+    {
+        Vec4::ONE / sqrt4(v)
+    }
+}

@@ -201,11 +201,9 @@ pub fn two_bone(
     settings: &TwoBoneSettings,
     goal: &TwoBoneGoal,
 ) -> TwoBoneCorrection {
-    if goal.weight.is_nan()
-        || goal.weight <= 0.0
-        || !goal.target.is_finite()
-        || !goal.pole.is_finite()
-    {
+    // Non-finite targets and poles fail the bent solve's checks and meet theirs in the
+    // general one.
+    if goal.weight.is_nan() || goal.weight <= 0.0 {
         return TwoBoneCorrection::NONE;
     }
     if let Some(c) = solve_bent(start, mid, end, settings, goal) {
@@ -355,7 +353,7 @@ fn solve_bent(
     let norm = Vec4::ONE / sqrt4(Vec4::new((p + q) * h0_2, (cb + sb) * k0_2, 1.0, 1.0));
     let mid_rot = Quat::from_vec4((z1 * half.x + z2 * half.y) * norm.x);
     let mut start_rot = Quat::from_vec4((q0 * half.z + Vec4::from(pq0) * half.w) * norm.y);
-    if !(norm.x.is_finite() && norm.y.is_finite()) {
+    if !(norm.x > 0.0 && norm.y > 0.0 && norm.x.max(norm.y) < f32::INFINITY) {
         return None;
     }
     if goal.twist_rad != 0.0 {
@@ -379,6 +377,9 @@ fn solve_general(
     settings: &TwoBoneSettings,
     goal: &TwoBoneGoal,
 ) -> TwoBoneCorrection {
+    if !goal.target.is_finite() || !goal.pole.is_finite() {
+        return TwoBoneCorrection::NONE;
+    }
     let start = affine(start);
     let mid = affine(mid);
     let Some(inv_start) = inverse(&start) else {
