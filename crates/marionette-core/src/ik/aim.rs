@@ -2,12 +2,10 @@
 //! axis (from an optional offset) at a model-space target, keeping a joint-space up axis
 //! towards a pole (ozz-animation's `IKAimJob` parameters).
 
-use glam::{Mat3A, Mat4, Quat, Vec3, Vec3A};
+use glam::{Mat3A, Mat4, Quat, Vec3, Vec3A, Vec4};
 
 use super::error::{check_finite, check_joint, check_unit, IkError};
-use super::math::{
-    affine, arc_with_len, dot4, frame_turn_any, inverse, rsqrt4, turn_about, weighted,
-};
+use super::math::{affine, arc_with_len, dot4, inverse, load3, rsqrt4, turn_about, weighted};
 use crate::skeleton::{JointIndex, Skeleton};
 
 /// What the game asks of an aiming joint this frame (model space).
@@ -89,6 +87,7 @@ pub struct AimIk {
     /// The joint that turns.
     pub joint: JointIndex,
     axes: AimAxes,
+    frame: Option<AimFrame>,
 }
 
 impl AimIk {
@@ -96,7 +95,11 @@ impl AimIk {
     pub fn new(skeleton: &Skeleton, joint: JointIndex, axes: AimAxes) -> Result<Self, IkError> {
         check_joint("aim joint", joint, skeleton.joint_count())?;
         axes.validate()?;
-        Ok(AimIk { joint, axes })
+        Ok(AimIk {
+            joint,
+            axes,
+            frame: AimFrame::new(&axes),
+        })
     }
 
     /// The axes given at construction.
@@ -111,7 +114,11 @@ impl AimIk {
     /// If `model` is shorter than the skeleton it was set up on.
     #[must_use]
     pub fn solve(&self, model: &[Mat4], goal: &AimGoal) -> AimCorrection {
-        aim(&model[self.joint as usize], &self.axes, goal)
+        let joint = &model[self.joint as usize];
+        match &self.frame {
+            Some(frame) => aim_framed(joint, frame, goal),
+            None => aim_general(joint, &self.axes, goal),
+        }
     }
 }
 
@@ -120,21 +127,61 @@ impl AimIk {
 /// honoured.
 #[must_use]
 pub fn aim(joint: &Mat4, axes: &AimAxes, goal: &AimGoal) -> AimCorrection {
-    if let Some(c) = aim_turned(joint, axes, goal) {
-        return c;
+    match AimFrame::new(axes) {
+        Some(frame) => aim_framed(joint, &frame, goal),
+        None => aim_general(joint, axes, goal),
     }
-    aim_general(joint, axes, goal)
 }
 
-/// The common case on a short critical path: the target and pole into joint space
-/// through the adjugate, and the correction as the one rotation that takes the aim
-/// direction and the up plane's normal onto the target direction and the pole plane's
-/// normal ([`frame_turn_any`]), with one packed square root and reciprocal for the three
-/// lengths. `None` where [`aim_general`] must decide (target inside the offset's sphere
-/// or on the joint, up or pole along the aim, a singular or
-/// non-finite joint, a non-finite goal); the two agree elsewhere to f32 rounding.
+/// The joint-space frame an aim turns from, where there is no offset and up is off the
+/// forward axis: forward `f0`, the up plane's normal `f1 = unit(up × forward)` and
+/// `f2 = f0 × f1`; kept as the splatted entries `c[i][j] = fᵢ[j]`, so that the rotation
+/// `R = Σ gᵢ fᵢᵀ` onto a target frame `g` is nine multiplies and six adds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct AimFrame {
+    c: [[Vec3A; 3]; 3],
+}
+
+impl AimFrame {
+    fn new(axes: &AimAxes) -> Option<AimFrame> {
+        let forward = Vec3A::from(axes.forward);
+        let up = Vec3A::from(axes.up);
+        let n_up = up.cross(forward);
+        let ok = axes.offset == Vec3::ZERO
+            && n_up.length_squared() > 1e-12 * up.length_squared() * forward.length_squared();
+        ok.then(|| {
+            let f0 = forward.normalize();
+            let f1 = n_up.normalize();
+            let f = [f0, f1, f0.cross(f1)];
+            AimFrame {
+                c: f.map(|fi| [Vec3A::splat(fi.x), Vec3A::splat(fi.y), Vec3A::splat(fi.z)]),
+            }
+        })
+    }
+
+    /// The frame's axes.
+    fn axes(&self) -> [Vec3A; 3] {
+        self.c.map(|ci| Vec3A::new(ci[0].x, ci[1].x, ci[2].x))
+    }
+}
+
+/// The common case on a short path: the target and pole into joint space up to the
+/// positive factor |det| (the adjugate, no division), both expressed in the joint's
+/// [`AimFrame`], where the correction is the rotation matrix whose columns are the target
+/// direction, the pole plane's normal and their cross; its quaternion from the best
+/// conditioned column of `4·q·qᵀ` (Shepperd's method, branch-free), of unit length to
+/// within 1e-6. `None` where [`aim_general`] must decide: the target on the joint, the
+/// pole along the target, a singular or non-finite joint, a non-finite goal.
 #[inline(always)]
-fn aim_turned(joint: &Mat4, axes: &AimAxes, goal: &AimGoal) -> Option<AimCorrection> {
+fn aim_framed(joint: &Mat4, frame: &AimFrame, goal: &AimGoal) -> AimCorrection {
+    match aim_framed_checked(joint, frame, goal) {
+        Some(c) => c,
+        None => aim_general_cold(joint, frame, goal),
+    }
+}
+
+#[inline(always)]
+fn aim_framed_checked(joint: &Mat4, frame: &AimFrame, goal: &AimGoal) -> Option<AimCorrection> {
     let (jx, jy, jz) = (
         Vec3A::from_vec4(joint.x_axis),
         Vec3A::from_vec4(joint.y_axis),
@@ -145,47 +192,74 @@ fn aim_turned(joint: &Mat4, axes: &AimAxes, goal: &AimGoal) -> Option<AimCorrect
     if det == 0.0 || !det.is_finite() {
         return None;
     }
-    // Joint space up to the positive factor |det| (directions need only the sign).
     let adj = Mat3A::from_cols(c0, c1, c2).transpose();
     let sign = 1.0f32.copysign(det);
-    let to_target = adj.mul_vec3a(Vec3A::from(goal.target) - Vec3A::from_vec4(joint.w_axis)) * sign;
-    let pole = adj.mul_vec3a(Vec3A::from(goal.pole)) * sign;
-    let forward = Vec3A::from(axes.forward);
-    let up = Vec3A::from(axes.up);
-    let t2 = to_target.length_squared();
-    // The aim direction: `forward` itself without an offset, else the point of the ray
-    // offset + s·forward at the target's distance from the joint.
-    let (aim_dir, t2_ok) = if axes.offset == Vec3::ZERO {
-        (forward, t2 > 0.0)
-    } else {
-        let offset = Vec3A::from(axes.offset);
-        let r2 = t2 * (1.0 / (det * det));
-        let along = forward.dot(offset);
-        let across2 = offset.length_squared() - along * along;
-        let dir = offset + forward * ((r2 - across2).max(0.0).sqrt() - along);
-        (dir, t2 > 0.0 && across2 <= r2)
-    };
-    let n_up = up.cross(aim_dir);
-    let n_pole = pole.cross(to_target);
-    let l2 = dot4(
-        [to_target, n_up, n_pole, aim_dir],
-        [to_target, n_up, n_pole, aim_dir],
-    );
-    let (up2, pole2) = (up.length_squared(), pole.length_squared());
-    if !(t2_ok && l2.y > 1e-12 * up2 * l2.w && l2.z > 1e-12 * pole2 * t2 && l2.z < f32::INFINITY) {
+    let t = adj.mul_vec3a(load3(&goal.target) - Vec3A::from_vec4(joint.w_axis)) * sign;
+    let pole = adj.mul_vec3a(load3(&goal.pole)) * sign;
+    let n = pole.cross(t);
+    let tn = t.cross(n);
+    let l2 = dot4([t, n, pole, pole], [t, n, pole, pole]);
+    let (t2, n2, pole2) = (l2.x, l2.y, l2.z);
+    if !(t2 > 0.0 && n2 > 1e-12 * pole2 * t2 && n2 < f32::INFINITY) {
         return None;
     }
+    // The target frame (t, n, t × n), unit; R = Σ gᵢ fᵢᵀ takes the joint's frame onto it.
     let inv = rsqrt4(l2);
-    let t_dir = to_target * inv.x;
-    let q = frame_turn_any(aim_dir * inv.w, n_up * inv.y, t_dir, n_pole * inv.z);
-    let mut q = Quat::from_vec4(q);
+    let g = [t * inv.x, n * inv.y, tn * (inv.x * inv.y)];
+    let c = &frame.c;
+    let col = |j: usize| g[0] * c[0][j] + g[1] * c[1][j] + g[2] * c[2][j];
+    let (r0, r1, r2) = (col(0), col(1), col(2));
+    // Rᵢⱼ = rⱼ[i].
+    let tr = r0.x + r1.y + r2.z;
+    let diag = Vec4::new(
+        1.0 + 2.0 * r0.x - tr,
+        1.0 + 2.0 * r1.y - tr,
+        1.0 + 2.0 * r2.z - tr,
+        1.0 + tr,
+    );
+    let (s01, s02, s12) = (r0.y + r1.x, r0.z + r2.x, r1.z + r2.y);
+    let (vx, vy, vz) = (r1.z - r2.y, r2.x - r0.z, r0.y - r1.x);
+    // The largest diagonal (≥ 1, as they sum to 4) as 0/1 weights rather than branches:
+    // which one wins changes from call to call.
+    let flag = |b: bool| f32::from(u8::from(b));
+    let high = flag(diag.z.max(diag.w) > diag.x.max(diag.y));
+    let odd_lo = flag(diag.y > diag.x);
+    let odd = odd_lo + high * (flag(diag.w > diag.z) - odd_lo);
+    let pick = Vec4::new(
+        (1.0 - high) * (1.0 - odd),
+        (1.0 - high) * odd,
+        high * (1.0 - odd),
+        high * odd,
+    );
+    let column = Vec4::new(diag.x, s01, s02, vx) * pick.x
+        + Vec4::new(s01, diag.y, s12, vy) * pick.y
+        + Vec4::new(s02, s12, diag.z, vz) * pick.z
+        + Vec4::new(vx, vy, vz, diag.w) * pick.w;
+    // Column j is 4·qⱼ·q: over ±2·sqrt(4qⱼ²), the sign making w non-negative (the lanes
+    // not picked raised off zero, so that their reciprocals stay finite).
+    let scale =
+        (rsqrt4(diag.max(Vec4::splat(0.25))) * pick).element_sum() * 0.5f32.copysign(column.w);
+    let mut q = Quat::from_vec4(column * scale);
     if goal.twist_rad != 0.0 {
-        q = Quat::from_axis_angle(Vec3::from(t_dir), goal.twist_rad) * q;
+        q = Quat::from_axis_angle(Vec3::from(g[0]), goal.twist_rad) * q;
     }
     Some(AimCorrection {
         rotation: weighted(q, goal.weight),
         reached: true,
     })
+}
+
+/// [`aim_general`] from the frame's own axes (no offset).
+#[cold]
+#[inline(never)]
+fn aim_general_cold(joint: &Mat4, frame: &AimFrame, goal: &AimGoal) -> AimCorrection {
+    let [f0, _, f2] = frame.axes();
+    let axes = AimAxes {
+        forward: Vec3::from(f0),
+        up: Vec3::from(f2.cross(f0)),
+        offset: Vec3::ZERO,
+    };
+    aim_general(joint, &axes, goal)
 }
 
 /// Every case, degenerate ones included: the solve from the joint's full inverse, the

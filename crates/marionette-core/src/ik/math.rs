@@ -117,11 +117,8 @@ pub(crate) fn turn_about(axis: Vec3A, from: Vec3A, to: Vec3A) -> Quat {
 /// short way.
 #[inline(always)]
 pub(crate) fn positive_w(q: Quat) -> Quat {
-    if q.w < 0.0 {
-        -q
-    } else {
-        q
-    }
+    // A multiply by ±1 rather than a branch on a sign that changes from call to call.
+    Quat::from_vec4(Vec4::from(q) * 1.0f32.copysign(q.w))
 }
 
 /// `identity → q` by `weight` (normalized lerp on the short way); `weight` ≥ 1 gives `q`,
@@ -185,46 +182,6 @@ pub(crate) fn transpose_mul(x: Vec3A, y: Vec3A, z: Vec3A, g: Vec3A) -> Vec3A {
     p.x_axis + p.y_axis + p.z_axis
 }
 
-/// [`frame_turn`] for turns of any angle, half turns included, as a unit quaternion to
-/// within 1e-6. Of the rotation `R` and `R` composed with the half turns about `f0`, `f1`
-/// and `f0 × f1` (the same sums with signs flipped), the one whose `1 + trace` is largest
-/// is taken — at least 1, as the four sum to 4 — and the half turn undone:
-/// `q ∝ W ⊗ f⁻¹`, of length `2·sqrt(1 + trace)` for orthonormal pairs. Branch-free.
-#[inline(always)]
-pub(crate) fn frame_turn_any(f0: Vec3A, f1: Vec3A, g0: Vec3A, g1: Vec3A) -> Vec4 {
-    let (f2, g2) = (f0.cross(f1), g0.cross(g1));
-    let d = dot4([f0, f1, f2, f2], [g0, g1, g2, g2]);
-    let (c0, c1, c2) = (f0.cross(g0), f1.cross(g1), f2.cross(g2));
-    // 1 + trace for signs (+, +, +), (+, −, −), (−, +, −), (−, −, +) on (g0, g1, g2).
-    let w = Vec4::ONE
-        + Vec4::new(1.0, 1.0, -1.0, -1.0) * d.x
-        + Vec4::new(1.0, -1.0, 1.0, -1.0) * d.y
-        + Vec4::new(1.0, -1.0, -1.0, 1.0) * d.z;
-    let half_inv_len = rsqrt4(w) * 0.5;
-    let high = w.z.max(w.w) > w.x.max(w.y);
-    let odd = if high { w.w > w.z } else { w.y > w.x };
-    let s0 = if high { -1.0 } else { 1.0 };
-    let s1 = if odd { -1.0 } else { 1.0 };
-    let s2 = s0 * s1;
-    let v = c0 * s0 + c1 * s1 + c2 * s2;
-    let (ww, scale) = match (high, odd) {
-        (false, false) => (w.x, half_inv_len.x),
-        (false, true) => (w.y, half_inv_len.y),
-        (true, false) => (w.z, half_inv_len.z),
-        (true, true) => (w.w, half_inv_len.w),
-    };
-    // The half turn's axis (zero for none): f0, f1, f2 for (+, −, −), (−, +, −), (−, −, +).
-    let f = match (high, odd) {
-        (false, false) => Vec3A::ZERO,
-        (false, true) => f0,
-        (true, false) => f1,
-        (true, true) => f2,
-    };
-    let keep = if high || odd { 0.0 } else { 1.0 };
-    // (v, w) ⊗ (f, 0) = (w f + v × f, −v · f), plus (v, w) itself where there is no turn.
-    (v * keep + f * ww + v.cross(f)).extend(ww * keep - v.dot(f)) * scale
-}
-
 /// Four reciprocal square roots at once, to a relative error below 5e-7: the hardware
 /// estimate (SSE `rsqrtps`, within 1.5·2⁻¹² by its specification) refined by one Newton
 /// step (error then ≈ 1.5·e², 2e-7, plus rounding); `1 / sqrt` elsewhere.
@@ -247,5 +204,22 @@ pub(crate) fn rsqrt4(v: Vec4) -> Vec4 {
     #[cfg(not(all(target_arch = "x86_64", target_feature = "sse")))]
     {
         Vec4::ONE / sqrt4(v)
+    }
+}
+
+/// `v` as a `Vec3A`, read one component at a time. A goal is typically written just
+/// before the solve; one 16-byte load spanning the smaller stores that wrote it cannot
+/// be forwarded from them and waits for them to reach the cache (tens of cycles at the
+/// head of the solve's longest chain), while each 4-byte load is forwarded.
+#[inline(always)]
+pub(crate) fn load3(v: &glam::Vec3) -> Vec3A {
+    // SAFETY: the pointers come from a reference, so they are valid, aligned and
+    // initialized; volatile only keeps the three loads from being merged into one.
+    unsafe {
+        Vec3A::new(
+            std::ptr::read_volatile(&v.x),
+            std::ptr::read_volatile(&v.y),
+            std::ptr::read_volatile(&v.z),
+        )
     }
 }

@@ -12,8 +12,8 @@ use glam::{Affine3A, Mat4, Quat, Vec3, Vec3A, Vec4};
 
 use super::error::{check_finite, check_joint, check_unit, IkError};
 use super::math::{
-    affine, arc_with_len, axis_cos_sin, dot4, frame_turn, inverse, inverse3, rotate_cos_sin, sqrt4,
-    transpose_mul, turn_about, weighted,
+    affine, arc_with_len, axis_cos_sin, dot4, frame_turn, inverse, inverse3, load3, rotate_cos_sin,
+    sqrt4, transpose_mul, turn_about, weighted,
 };
 use crate::skeleton::{JointIndex, Skeleton};
 
@@ -237,7 +237,7 @@ fn solve_bent(
     // Model-space offsets from the start.
     let mid_o = Vec3A::from_vec4(mid.w_axis) - st;
     let end_o = Vec3A::from_vec4(end.w_axis) - st;
-    let target_o = Vec3A::from(goal.target) - st;
+    let target_o = load3(&goal.target) - st;
     // The bones' plane normal, model space, made exactly perpendicular to the second bone
     // (a normal of nearly aligned bones is only known to f32 rounding over its length,
     // and the middle joint must turn about an axis perpendicular to the bone it moves).
@@ -271,7 +271,7 @@ fn solve_bent(
     let m = adj.mul_vec3a(mid_o) * r;
     let e = adj.mul_vec3a(end_o) * r;
     let t = adj.mul_vec3a(target_o) * r;
-    let pole = adj.mul_vec3a(Vec3A::from(goal.pole)) * r;
+    let pole = adj.mul_vec3a(load3(&goal.pole)) * r;
     let n = transpose_mul(sx, sy, sz, g) * r;
     // The hinge's sign in start space follows the determinant's.
     let sigma_ss = if det < 0.0 { -sigma } else { sigma };
