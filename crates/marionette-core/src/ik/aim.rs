@@ -5,7 +5,10 @@
 use glam::{Mat3A, Mat4, Quat, Vec3, Vec3A, Vec4};
 
 use super::error::{check_finite, check_joint, check_unit, IkError};
-use super::math::{affine, arc_with_len, dot4, inverse, load3, rsqrt4, turn_about, weighted};
+use super::math::{
+    affine, arc_with_len, dot4, inverse, load3, rsqrt4, transpose_mul, turn_about, weighted,
+    weighted_nonnegative,
+};
 use crate::skeleton::{JointIndex, Skeleton};
 
 /// What the game asks of an aiming joint this frame (model space).
@@ -189,18 +192,23 @@ fn aim_framed_checked(joint: &Mat4, frame: &AimFrame, goal: &AimGoal) -> Option<
     );
     let (c0, c1, c2) = (jy.cross(jz), jz.cross(jx), jx.cross(jy));
     let det = jx.dot(c0);
-    if det == 0.0 || !det.is_finite() {
+    if !(det.abs() > 0.0 && det.abs() < f32::INFINITY) {
         return None;
     }
     let adj = Mat3A::from_cols(c0, c1, c2).transpose();
     let sign = 1.0f32.copysign(det);
-    let t = adj.mul_vec3a(load3(&goal.target) - Vec3A::from_vec4(joint.w_axis)) * sign;
-    let pole = adj.mul_vec3a(load3(&goal.pole)) * sign;
-    let n = pole.cross(t);
+    let to_target = load3(&goal.target) - Vec3A::from_vec4(joint.w_axis);
+    let t = adj.mul_vec3a(to_target) * sign;
+    // The pole plane's normal `pole × t` in joint space, straight from model space
+    // (`(A a) × (A b) = cof(A)(a × b)`, and the adjugate's cofactor matrix is `det·Jᵀ`),
+    // so that it does not wait for `t`.
+    let n_model = load3(&goal.pole).cross(to_target);
+    let n = transpose_mul(jx, jy, jz, n_model) * sign;
     let tn = t.cross(n);
-    let l2 = dot4([t, n, pole, pole], [t, n, pole, pole]);
-    let (t2, n2, pole2) = (l2.x, l2.y, l2.z);
-    if !(t2 > 0.0 && n2 > 1e-12 * pole2 * t2 && n2 < f32::INFINITY) {
+    let l2 = dot4([t, n, n_model, to_target], [t, n, n_model, to_target]);
+    let (t2, n2, n_model2, to_target2) = (l2.x, l2.y, l2.z, l2.w);
+    let pole2 = goal.pole.length_squared();
+    if !(t2 > 0.0 && n2 > 0.0 && n_model2 > 1e-12 * pole2 * to_target2 && n2 < f32::INFINITY) {
         return None;
     }
     // The target frame (t, n, t × n), unit; R = Σ gᵢ fᵢᵀ takes the joint's frame onto it.
@@ -244,7 +252,7 @@ fn aim_framed_checked(joint: &Mat4, frame: &AimFrame, goal: &AimGoal) -> Option<
         q = Quat::from_axis_angle(Vec3::from(g[0]), goal.twist_rad) * q;
     }
     Some(AimCorrection {
-        rotation: weighted(q, goal.weight),
+        rotation: weighted_nonnegative(q, goal.weight),
         reached: true,
     })
 }

@@ -135,6 +135,18 @@ pub(crate) fn weighted(q: Quat, weight: f32) -> Quat {
     }
 }
 
+/// [`weighted`] for a `q` whose `w` is already non-negative.
+#[inline(always)]
+pub(crate) fn weighted_nonnegative(q: Quat, weight: f32) -> Quat {
+    if weight >= 1.0 {
+        q
+    } else if weight > 0.0 {
+        Quat::IDENTITY.lerp(q, weight)
+    } else {
+        Quat::IDENTITY
+    }
+}
+
 /// Rotates `v` about unit `axis` by the angle of cosine `cos` and sine `sin` (Rodrigues).
 #[inline(always)]
 pub(crate) fn rotate_cos_sin(axis: Vec3A, cos: f32, sin: f32, v: Vec3A) -> Vec3A {

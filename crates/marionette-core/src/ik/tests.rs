@@ -577,3 +577,93 @@ fn arc_and_axis_rotations_keep_f32_precision_up_to_half_turns() {
     assert!(worst <= 1e-6, "arc {worst}");
     assert!(worst_cs <= 1e-6, "axis_cos_sin {worst_cs}");
 }
+
+#[test]
+fn rsqrt4_stays_within_its_stated_error() {
+    // Lengths² from 1e-12 to 1e12, the range the solvers feed it, against f64.
+    let mut worst = 0.0f64;
+    let mut x = 1e-12f32;
+    while x < 1e12 {
+        let v = glam::Vec4::new(x, x * 1.37, x * 2.71, x * 3.99);
+        let r = super::math::rsqrt4(v);
+        for (xi, ri) in v.to_array().iter().zip(r.to_array()) {
+            let exact = 1.0 / f64::from(*xi).sqrt();
+            worst = worst.max((f64::from(ri) - exact).abs() / exact);
+        }
+        x *= 1.0001;
+    }
+    assert!(worst < 5e-7, "rsqrt4 relative error {worst}");
+}
+
+/// f64 check of an aim: the forward axis turned onto the target direction and the up
+/// axis into the target/pole half-plane (joint space = model space here).
+fn aim_error(forward: Vec3, up: Vec3, target: Vec3, pole: Vec3, q: Quat) -> (f64, f64) {
+    let q = q.as_dquat().normalize();
+    let f = q * forward.as_dvec3();
+    let u = q * up.as_dvec3();
+    let t = target.as_dvec3().normalize();
+    let along = f.angle_between(t);
+    let perp = |v: glam::DVec3| v - t * v.dot(t);
+    let plane = perp(u).angle_between(perp(pole.as_dvec3()));
+    (along, plane)
+}
+
+#[test]
+fn aim_frame_turn_is_exact_through_half_turns() {
+    // Targets all around the joint, many near the half turn from forward (where Shepperd's
+    // method must leave the w column), on the joint's frame set up once ([`AimIk`] path)
+    // and per call ([`aim`]), against the general solve.
+    let mut s = 0x2545f4914f6cdd1du64;
+    let mut r = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+    };
+    let skeleton = crate::Skeleton::new(&[crate::JointDef {
+        name: "j".into(),
+        parent: None,
+        rest: crate::Transform::IDENTITY,
+    }])
+    .unwrap()
+    .0;
+    let (mut worst_along, mut worst_plane) = (0.0f64, 0.0f64);
+    for i in 0..20000 {
+        let forward = Vec3::new(r(), r(), r()).normalize();
+        let up = Vec3::new(r(), r(), r());
+        let near_half = i % 2 == 0;
+        let target = if near_half {
+            -forward * 2.0 + Vec3::new(r(), r(), r()) * 1e-3
+        } else {
+            Vec3::new(r(), r(), r()) * 3.0
+        };
+        let pole = Vec3::new(r(), r(), r());
+        let axes = AimAxes {
+            forward,
+            up,
+            offset: Vec3::ZERO,
+        };
+        let ik = AimIk::new(&skeleton, 0, axes).unwrap();
+        let goal = AimGoal::new(target, pole);
+        let c = ik.solve(&[Mat4::IDENTITY], &goal);
+        let c_free = aim(&Mat4::IDENTITY, &axes, &goal);
+        assert_eq!(c.rotation, c_free.rotation);
+        assert!(c.reached);
+        assert!(
+            (c.rotation.length() - 1.0).abs() < 1e-6,
+            "{}",
+            c.rotation.length()
+        );
+        let (along, plane) = aim_error(forward, up, target, pole, c.rotation);
+        worst_along = worst_along.max(along);
+        if up.cross(forward).length() > 1e-2 && pole.cross(target).length() > 1e-2 * target.length()
+        {
+            worst_plane = worst_plane.max(plane);
+        }
+    }
+    assert!(worst_along < 1e-5, "forward off the target {worst_along}");
+    assert!(
+        worst_plane < 1e-4,
+        "up off the pole half-plane {worst_plane}"
+    );
+}
