@@ -2,7 +2,7 @@
 //! axis (from an optional offset) at a model-space target, keeping a joint-space up axis
 //! towards a pole (ozz-animation's `IKAimJob` parameters).
 
-use glam::{Mat3A, Mat4, Quat, Vec3, Vec3A, Vec4};
+use glam::{Mat4, Quat, Vec3, Vec3A, Vec4};
 
 use super::error::{check_finite, check_joint, check_unit, IkError};
 use super::math::{
@@ -119,7 +119,7 @@ impl AimIk {
     pub fn solve(&self, model: &[Mat4], goal: &AimGoal) -> AimCorrection {
         let joint = &model[self.joint as usize];
         match &self.frame {
-            Some(frame) => aim_framed(joint, frame, goal),
+            Some(frame) => aim_framed(joint, frame, &self.axes, goal),
             None => aim_general(joint, &self.axes, goal),
         }
     }
@@ -131,7 +131,7 @@ impl AimIk {
 #[must_use]
 pub fn aim(joint: &Mat4, axes: &AimAxes, goal: &AimGoal) -> AimCorrection {
     match AimFrame::new(axes) {
-        Some(frame) => aim_framed(joint, &frame, goal),
+        Some(frame) => aim_framed(joint, &frame, axes, goal),
         None => aim_general(joint, axes, goal),
     }
 }
@@ -161,25 +161,21 @@ impl AimFrame {
             }
         })
     }
-
-    /// The frame's axes.
-    fn axes(&self) -> [Vec3A; 3] {
-        self.c.map(|ci| Vec3A::new(ci[0].x, ci[1].x, ci[2].x))
-    }
 }
 
-/// The common case on a short path: the target and pole into joint space up to the
-/// positive factor |det| (the adjugate, no division), both expressed in the joint's
-/// [`AimFrame`], where the correction is the rotation matrix whose columns are the target
-/// direction, the pole plane's normal and their cross; its quaternion from the best
-/// conditioned column of `4·q·qᵀ` (Shepperd's method, branch-free), of unit length to
-/// within 1e-6. `None` where [`aim_general`] must decide: the target on the joint, the
-/// pole along the target, a singular or non-finite joint, a non-finite goal.
+/// The common case on a short path, for a joint whose matrix is a similarity: the target
+/// direction and the pole plane's normal into joint space through the transposed matrix
+/// (no inverse), the rotation from the joint's [`AimFrame`] onto the target's frame, and
+/// its quaternion from the best conditioned column of `4·q·qᵀ` (Shepperd's method,
+/// branch-free), of unit length to within 1e-6 (1e-5, and turned as far off, for a joint
+/// only similar to within the tolerance below). [`aim_general`] decides the rest: the
+/// target on the joint, the pole along the target, joints scaled non-uniformly, singular
+/// or non-finite joints, non-finite goals.
 #[inline(always)]
-fn aim_framed(joint: &Mat4, frame: &AimFrame, goal: &AimGoal) -> AimCorrection {
+fn aim_framed(joint: &Mat4, frame: &AimFrame, axes: &AimAxes, goal: &AimGoal) -> AimCorrection {
     match aim_framed_checked(joint, frame, goal) {
         Some(c) => c,
-        None => aim_general_cold(joint, frame, goal),
+        None => aim_general(joint, axes, goal),
     }
 }
 
@@ -190,27 +186,38 @@ fn aim_framed_checked(joint: &Mat4, frame: &AimFrame, goal: &AimGoal) -> Option<
         Vec3A::from_vec4(joint.y_axis),
         Vec3A::from_vec4(joint.z_axis),
     );
-    let (c0, c1, c2) = (jy.cross(jz), jz.cross(jx), jx.cross(jy));
-    let det = jx.dot(c0);
-    if !(det.abs() > 0.0 && det.abs() < f32::INFINITY) {
+    // A similarity (rotation, uniform scale s, maybe a mirror), as skeletons' joints are:
+    // Jᵀ = s²·J⁻¹, so joint-space directions are Jᵀ of model-space ones and joint-space
+    // lengths s times model-space ones, neither waiting for an inverse. Columns equal in
+    // length and perpendicular within 1e-5 of s²; other joints take the general solve.
+    let s2 = jx.length_squared();
+    let gram = dot4([jy, jz, jx, jy], [jy, jz, jy, jz]);
+    let off = (gram - Vec4::new(s2, s2, 0.0, 0.0))
+        .abs()
+        .max_element()
+        .max(jz.dot(jx).abs());
+    let det = jx.dot(jy.cross(jz));
+    if !(s2 > 0.0 && s2 < f32::INFINITY && off <= 1e-5 * s2 && det != 0.0) {
         return None;
     }
-    let adj = Mat3A::from_cols(c0, c1, c2).transpose();
     let sign = 1.0f32.copysign(det);
     let to_target = load3(&goal.target) - Vec3A::from_vec4(joint.w_axis);
-    let t = adj.mul_vec3a(to_target) * sign;
-    // The pole plane's normal `pole × t` in joint space, straight from model space
-    // (`(A a) × (A b) = cof(A)(a × b)`, and the adjugate's cofactor matrix is `det·Jᵀ`),
-    // so that it does not wait for `t`.
+    let t = transpose_mul(jx, jy, jz, to_target);
+    // The pole plane's normal `Jᵀpole × Jᵀw = det(Jᵀ)·J⁻¹(pole × w)`, in direction
+    // sign(det)·Jᵀ(pole × w).
     let n_model = load3(&goal.pole).cross(to_target);
     let n = transpose_mul(jx, jy, jz, n_model) * sign;
     let tn = t.cross(n);
-    let l2 = dot4([t, n, n_model, to_target], [t, n, n_model, to_target]);
-    let (t2, n2, n_model2, to_target2) = (l2.x, l2.y, l2.z, l2.w);
     let pole2 = goal.pole.length_squared();
-    if !(t2 > 0.0 && n2 > 0.0 && n_model2 > 1e-12 * pole2 * to_target2 && n2 < f32::INFINITY) {
+    let l2 = dot4(
+        [to_target, n_model, to_target, to_target],
+        [to_target, n_model, to_target, to_target],
+    );
+    let (to_target2, n_model2) = (l2.x, l2.y);
+    if !(to_target2 > 0.0 && n_model2 > 1e-12 * pole2 * to_target2 && n_model2 < f32::INFINITY) {
         return None;
     }
+    let l2 = l2 * s2;
     // The target frame (t, n, t × n), unit; R = Σ gᵢ fᵢᵀ takes the joint's frame onto it.
     let inv = rsqrt4(l2);
     let g = [t * inv.x, n * inv.y, tn * (inv.x * inv.y)];
@@ -255,19 +262,6 @@ fn aim_framed_checked(joint: &Mat4, frame: &AimFrame, goal: &AimGoal) -> Option<
         rotation: weighted_nonnegative(q, goal.weight),
         reached: true,
     })
-}
-
-/// [`aim_general`] from the frame's own axes (no offset).
-#[cold]
-#[inline(never)]
-fn aim_general_cold(joint: &Mat4, frame: &AimFrame, goal: &AimGoal) -> AimCorrection {
-    let [f0, _, f2] = frame.axes();
-    let axes = AimAxes {
-        forward: Vec3::from(f0),
-        up: Vec3::from(f2.cross(f0)),
-        offset: Vec3::ZERO,
-    };
-    aim_general(joint, &axes, goal)
 }
 
 /// Every case, degenerate ones included: the solve from the joint's full inverse, the
