@@ -110,8 +110,8 @@ impl CompressedAsset {
         let mut rotations = Vec::new();
         let mut scales = Vec::new();
         for (k, (t, v)) in tracks.iter().zip(values).enumerate() {
-            let label = format!("compressed track {k}");
-            if t.format == TrackFormat::Keyed {
+            // Keyed tracks: the source's keys; the others: the decoded grid samples.
+            let (key_times, keys, interpolation) = if t.format == TrackFormat::Keyed {
                 let (key_times, keys) = keyed_keys(t, c.data());
                 let interpolation = if t.step {
                     Interpolation::Step
@@ -120,47 +120,32 @@ impl CompressedAsset {
                 } else {
                     Interpolation::Linear
                 };
-                let vec3 = || keys.iter().map(|x| x.truncate()).collect();
-                match t.kind {
-                    TrackKind::Translation => translations.push(Vec3Track::new(
-                        &label,
-                        t.joint,
-                        interpolation,
-                        key_times,
-                        vec3(),
-                        1,
-                    )?),
-                    TrackKind::Rotation => rotations.push(RotationTrack::new_rotation(
-                        &label,
-                        t.joint,
-                        interpolation,
-                        key_times,
-                        keys.iter().map(|&x| glam::Quat::from_vec4(x)).collect(),
-                    )?),
-                    TrackKind::Scale => scales.push(Vec3Track::new(
-                        &label,
-                        t.joint,
-                        interpolation,
-                        key_times,
-                        vec3(),
-                        1,
-                    )?),
-                }
-                continue;
-            }
-            let key_times = times[..v.len()].to_vec();
-            let interpolation = if t.step {
-                Interpolation::Step
+                (key_times, keys, interpolation)
             } else {
-                Interpolation::Linear
+                let keys = v
+                    .iter()
+                    .map(|x| match t.kind {
+                        TrackKind::Translation => x.translation.extend(0.0),
+                        TrackKind::Rotation => glam::Vec4::from(x.rotation),
+                        TrackKind::Scale => x.scale.extend(0.0),
+                    })
+                    .collect();
+                let interpolation = if t.step {
+                    Interpolation::Step
+                } else {
+                    Interpolation::Linear
+                };
+                (times[..v.len()].to_vec(), keys, interpolation)
             };
+            let label = format!("compressed track {k}");
+            let vec3 = || keys.iter().map(|x| x.truncate()).collect();
             match t.kind {
                 TrackKind::Translation => translations.push(Vec3Track::new(
                     &label,
                     t.joint,
                     interpolation,
                     key_times,
-                    v.iter().map(|x| x.translation).collect(),
+                    vec3(),
                     1,
                 )?),
                 TrackKind::Rotation => rotations.push(RotationTrack::new_rotation(
@@ -168,14 +153,14 @@ impl CompressedAsset {
                     t.joint,
                     interpolation,
                     key_times,
-                    v.iter().map(|x| x.rotation).collect(),
+                    keys.iter().map(|&x| glam::Quat::from_vec4(x)).collect(),
                 )?),
                 TrackKind::Scale => scales.push(Vec3Track::new(
                     &label,
                     t.joint,
                     interpolation,
                     key_times,
-                    v.iter().map(|x| x.scale).collect(),
+                    vec3(),
                     1,
                 )?),
             }
