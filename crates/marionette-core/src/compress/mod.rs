@@ -637,13 +637,20 @@ pub(crate) fn component_bits(
     }
     // Each component's extent in the track's units: the sub-range's share of the track's
     // extent where there is one.
-    let e = match range {
-        Some(r) => [0, 1, 2].map(|c| desc.extent[c] * (r[3 + c] as f32 / 255.0)),
-        None => desc.extent,
-    };
+    // (Plain indexing, not `array::map`: this runs for every track of a segment a cursor
+    // enters, and the maps were not inlined.)
+    let mut e = desc.extent;
+    if let Some(r) = range {
+        for c in 0..3 {
+            e[c] *= r[3 + c] as f32 / 255.0;
+        }
+    }
     let widest = e[0].max(e[1]).max(e[2]);
-    let shifts = e.map(|x| halvings(x, widest));
-    shifts.map(|sh| bits.saturating_sub(sh.min(255) as u8))
+    let mut out = [0u8; 3];
+    for c in 0..3 {
+        out[c] = bits.saturating_sub(halvings(e[c], widest).min(255) as u8);
+    }
+    out
 }
 
 /// How many times `x` doubles and stays at or under `widest` (0–32; 32 for `x ≤ 0`): the
