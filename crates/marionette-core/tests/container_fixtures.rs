@@ -191,3 +191,22 @@ fn a_memory_mapped_container_is_read_in_place() {
         }
     }
 }
+
+/// A range past the shared buffer, or a buffer that is not a clip, is refused with one line.
+#[test]
+fn a_shared_range_outside_the_buffer_is_refused() {
+    use marionette_core::compress::{CompressedClip, SharedBytes};
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mcc/v2_fox.mcc");
+    let bytes = std::fs::read(fixture).unwrap();
+    let len = bytes.len();
+    let shared: SharedBytes = std::sync::Arc::new(bytes);
+    let err = CompressedClip::from_shared(shared.clone(), 16..len + 1).unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        msg.contains("shared buffer range") && !msg.contains('\n'),
+        "{msg}"
+    );
+    // The container's own header is not a clip buffer.
+    let err = CompressedClip::from_shared(shared, 0..len).unwrap_err();
+    assert!(err.to_string().contains("magic"), "{err}");
+}

@@ -960,18 +960,7 @@ impl Layer {
                 let d = sample_member(rig, m, &mut cursor, m.progress_secs, target);
                 m.cursor = cursor;
                 if let (Some(d), Some(r)) = (d, clip.root) {
-                    let n = m.root_pass(m.progress_secs);
-                    if m.root_valid {
-                        let delta = m
-                            .root
-                            .inverse()
-                            .then(&r.loop_motion.pow(n - m.root_pass))
-                            .then(&d);
-                        motion.add(&delta, m.weight * m.mask_root(rig));
-                    }
-                    m.root = d;
-                    m.root_pass = n;
-                    m.root_valid = true;
+                    m.accumulate_root(rig, d, &r.loop_motion, &mut motion);
                 }
                 if direct {
                     self.reference_clip = Some(m.clip);
@@ -1145,18 +1134,7 @@ impl Layer {
                     }
                 };
                 if let (Some(d), Some(r)) = (d, clip.root) {
-                    let n = m.root_pass(m.progress_secs);
-                    if m.root_valid {
-                        let delta = m
-                            .root
-                            .inverse()
-                            .then(&r.loop_motion.pow(n - m.root_pass))
-                            .then(&d);
-                        motion.add(&delta, m.weight * m.mask_root(rig));
-                    }
-                    m.root = d;
-                    m.root_pass = n;
-                    m.root_valid = true;
+                    m.accumulate_root(rig, d, &r.loop_motion, &mut motion);
                 }
                 weight_sum += w;
                 if clip.weights.weights.is_empty() {

@@ -6,7 +6,7 @@ use crate::soa::{sample_soa, SoaCursor, SoaTransform};
 
 use super::error::{finite, AnimatorError};
 use super::rig::{MotionId, MotionKind, Rig, MAX_MEMBERS};
-use super::root_motion::RootMotion;
+use super::root_motion::{MotionSum, RootMotion};
 
 /// How a motion starts playing.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,6 +110,29 @@ impl Member {
 
     pub(crate) fn local_secs(&self, progress_secs: f64) -> f64 {
         self.playback.state_at_progress(progress_secs).local_secs
+    }
+
+    /// Adds the root motion since the member's last sample to `sum` (`d` is `D(local)` now;
+    /// `loop_motion` the clip's root motion over one loop) and remembers `d`.
+    pub(crate) fn accumulate_root(
+        &mut self,
+        rig: &Rig,
+        d: RootMotion,
+        loop_motion: &RootMotion,
+        sum: &mut MotionSum,
+    ) {
+        let n = self.root_pass(self.progress_secs);
+        if self.root_valid {
+            let delta = self
+                .root
+                .inverse()
+                .then(&loop_motion.pow(n - self.root_pass))
+                .then(&d);
+            sum.add(&delta, self.weight * self.mask_root(rig));
+        }
+        self.root = d;
+        self.root_pass = n;
+        self.root_valid = true;
     }
 
     /// Loop count for root-motion accumulation at `progress_secs`.

@@ -158,12 +158,11 @@ impl<'a> CompressedSampler<'a> {
         check_len("compressed sampler rest pose", joints, rest.len())?;
         let mut constant = vec![SoaTransform::IDENTITY; group_count(joints)];
         to_soa(&rest[..joints], &mut constant);
-        let mut slots: Vec<ChannelSlot> = Vec::new();
+        // Per slot: group, channel, and the segmented track on each lane.
+        let mut layout: Vec<(u32, u8, [u32; 4])> = Vec::new();
         let mut slot_of = std::collections::HashMap::new();
         let mut tracks = Vec::new();
         let mut keyed = Vec::new();
-        // Per slot: animated lanes, STEP lanes.
-        let mut masks: Vec<([bool; 4], [bool; 4])> = Vec::new();
         for (i, desc) in clip.tracks.iter().enumerate() {
             let (group, lane) = (desc.joint as usize / LANES, desc.joint as usize % LANES);
             let channel = match desc.kind {
@@ -187,20 +186,10 @@ impl<'a> CompressedSampler<'a> {
                 }),
                 TrackFormat::Segmented => {
                     let slot = *slot_of.entry((group, channel)).or_insert_with(|| {
-                        slots.push(ChannelSlot {
-                            group: group as u32,
-                            channel,
-                            animated: BVec4A::FALSE,
-                            step: BVec4A::FALSE,
-                            lanes: [NO_KEY; 4],
-                            constants: LaneConstants::new([None; 4], channel == 0),
-                        });
-                        masks.push(([false; 4], [false; 4]));
-                        slots.len() - 1
+                        layout.push((group as u32, channel, [NO_KEY; 4]));
+                        layout.len() - 1
                     });
-                    masks[slot].0[lane] = true;
-                    masks[slot].1[lane] = desc.step;
-                    slots[slot].lanes[lane] = tracks.len() as u32;
+                    layout[slot].2[lane] = tracks.len() as u32;
                     tracks.push(SlotTrack {
                         track: i as u32,
                         slot: slot as u32,
@@ -209,14 +198,22 @@ impl<'a> CompressedSampler<'a> {
                 }
             }
         }
-        for (slot, (animated, step)) in slots.iter_mut().zip(masks) {
-            slot.animated = BVec4A::from_array(animated);
-            slot.step = BVec4A::from_array(step);
-            let descs = slot
-                .lanes
-                .map(|t| (t != NO_KEY).then(|| &clip.tracks[tracks[t as usize].track as usize]));
-            slot.constants = LaneConstants::new(descs, slot.channel == 0);
-        }
+        let slots = layout
+            .into_iter()
+            .map(|(group, channel, lanes)| {
+                let descs = lanes.map(|t| {
+                    (t != NO_KEY).then(|| &clip.tracks[tracks[t as usize].track as usize])
+                });
+                ChannelSlot {
+                    group,
+                    channel,
+                    animated: BVec4A::from_array(descs.map(|d| d.is_some())),
+                    step: BVec4A::from_array(descs.map(|d| d.is_some_and(|d| d.step))),
+                    lanes,
+                    constants: LaneConstants::new(descs, channel == 0),
+                }
+            })
+            .collect();
         Ok(CompressedSampler {
             clip,
             constant,

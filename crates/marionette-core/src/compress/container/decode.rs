@@ -138,31 +138,28 @@ impl CompressedAsset {
                 (times[..v.len()].to_vec(), keys, interpolation)
             };
             let label = format!("compressed track {k}");
-            let vec3 = || keys.iter().map(|x| x.truncate()).collect();
-            match t.kind {
-                TrackKind::Translation => translations.push(Vec3Track::new(
-                    &label,
-                    t.joint,
-                    interpolation,
-                    key_times,
-                    vec3(),
-                    1,
-                )?),
-                TrackKind::Rotation => rotations.push(RotationTrack::new_rotation(
+            if t.kind == TrackKind::Rotation {
+                rotations.push(RotationTrack::new_rotation(
                     &label,
                     t.joint,
                     interpolation,
                     key_times,
                     keys.iter().map(|&x| glam::Quat::from_vec4(x)).collect(),
-                )?),
-                TrackKind::Scale => scales.push(Vec3Track::new(
-                    &label,
-                    t.joint,
-                    interpolation,
-                    key_times,
-                    vec3(),
-                    1,
-                )?),
+                )?);
+                continue;
+            }
+            let track = Vec3Track::new(
+                &label,
+                t.joint,
+                interpolation,
+                key_times,
+                keys.iter().map(|x| x.truncate()).collect(),
+                1,
+            )?;
+            if t.kind == TrackKind::Translation {
+                translations.push(track);
+            } else {
+                scales.push(track);
             }
         }
         let mut morph = Vec::new();
