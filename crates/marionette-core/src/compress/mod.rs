@@ -699,18 +699,6 @@ pub(crate) fn key_bytes(kind: TrackKind, bits: u8, comp_bits: [u8; 3], keys: u32
 }
 
 impl SegKeys {
-    /// A placeholder before any header is read (one key, no bits).
-    pub(crate) const EMPTY: SegKeys = SegKeys {
-        bits: 0,
-        comp_bits: [0; 3],
-        adaptive: false,
-        stride: 1,
-        range: None,
-        key_count: 1,
-        keys_at: 0,
-        end: 0,
-    };
-
     /// Reads the header at `at` (validated when the buffer was read).
     #[inline]
     pub(crate) fn parse(desc: &TrackDesc, data: &[u8], at: usize, seg: &Segment) -> SegKeys {

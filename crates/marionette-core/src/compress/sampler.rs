@@ -1,15 +1,19 @@
-//! Sampling a compressed clip in place, four joints per instruction: the shipped path.
+//! Sampling a compressed clip in place, four tracks per instruction: the shipped path.
 //!
-//! [`CompressedSampler`] is built once per clip and skeleton (the rest pose with the clip's
-//! constant tracks applied, and where each animated track lands in an SoA pose) and shared
-//! by every character that plays the clip; it borrows the clip's buffer and copies none of
-//! its keys. Each playing instance keeps a [`CompressedCursor`]: the parsed headers of the
-//! current segment and, per animated channel of each group of four joints, the two decoded
-//! keys around the last sampled time (as ozz's sampling context does). A sample then
-//! interpolates those keys with the SoA kernels of [`crate::soa`]; keys are decoded, four
-//! lanes at a time (`lanes.rs`), only where the time has passed one (forward playback
-//! decodes the new later keys and reuses the earlier ones), a segment's headers only when
-//! the time enters it.
+//! [`CompressedSampler`] is built once per clip and skeleton and shared by every character
+//! that plays the clip; it borrows the clip's buffer and copies none of its keys. It holds
+//! the rest pose with the clip's constant tracks applied, the animated tracks packed four
+//! to a *slot* (rotations, then translations and scales, in track order, whichever joints
+//! they belong to, so a clip that animates a few joints of each group still decodes four
+//! tracks per instruction), and every segment's headers, parsed once: per slot the bit
+//! layout, masks and sub-ranges that decoding needs (about 80 bytes per animated track and
+//! segment, beside the clip's own bytes). Each playing instance keeps a
+//! [`CompressedCursor`]: per slot, the two decoded keys around the last sampled time (as
+//! ozz's sampling context does). A sample interpolates those keys with the SoA kernels of
+//! [`crate::soa`] and writes each track's value to its joint's lane; keys are decoded, four
+//! at a time (`lanes.rs`; with AVX2, one gather and per-lane shifts), only where the time
+//! has passed one (forward playback decodes the new later keys and reuses the earlier
+//! ones), and entering a segment costs a few stores.
 //!
 //! [`DecompressionJob`](super::DecompressionJob) is the scalar reference: the tests hold this
 //! sampler to it within 2e-6 per quaternion component and 1e-6 relative per vector component
@@ -17,14 +21,14 @@
 //! reciprocal of the key spacing instead of a quotient, and a decoded rotation skips the
 //! reference's final renormalization).
 
-use super::lanes::{decode4, LaneConstants, LaneKeys, NO_KEY};
+use super::lanes::{decode4, to_u32, LaneConstants, LaneHeader, LaneKeys, NO_KEY};
 use super::{
     decode_key, sample_keyed, CompressedClip, SegKeys, Segment, TrackFormat, TrackKind, STEP_SNAP,
 };
 use crate::local_to_model::{check_len, JobError};
 use crate::soa::{
-    group_count, nlerp4, polynomial_slerp4, to_soa, trigonometric_slerp4, SlerpCoefficients,
-    SoaQuat, SoaTransform, SoaVec3, LANES, NLERP_COS, POLY_COS,
+    group_count, nlerp4, polynomial_slerp4, to_soa, trigonometric_slerp4, SimdLevel,
+    SlerpCoefficients, SoaQuat, SoaTransform, LANES, NLERP_COS, POLY_COS,
 };
 use crate::transform::Transform;
 use glam::{BVec4A, Quat, Vec4};
@@ -38,21 +42,63 @@ enum Path {
     Trigonometric,
 }
 
-/// One channel (rotation, translation or scale) of one group with animated lanes.
+/// Four animated tracks of one kind (rotations, or vectors: translations and scales),
+/// decoded and interpolated together; their values are then written to their joints' lanes.
+/// Tracks fill slots densely in track order, so a clip that animates few of a group's
+/// joints still decodes four tracks per instruction.
 #[derive(Clone, Copy, Debug)]
 struct ChannelSlot {
-    group: u32,
-    /// 0 rotation, 1 translation, 2 scale.
-    channel: u8,
-    /// All-ones on lanes a segmented track drives (the others keep the constant pose).
+    rotation: bool,
+    /// All-ones on lanes with a track (lanes fill from 0; only a kind's last slot has
+    /// empty ones).
     animated: BVec4A,
     /// All-ones on STEP lanes (they hold a key until the next one).
     step: BVec4A,
-    /// Per lane: the segmented track driving it (index in `CompressedSampler::tracks`), or
+    /// Per lane: the segmented track on it (index in `CompressedSampler::tracks`), or
     /// [`NO_KEY`].
     lanes: [u32; 4],
+    /// Per lane: where its value goes in the pose.
+    targets: [Target; 4],
     /// Range, basis and dropped component of the lanes' tracks.
     constants: LaneConstants,
+}
+
+/// A track's place in an SoA pose: the index of its first component's lane in the pose's
+/// floats ([`pose_floats`]); the other components follow 4 floats apart.
+#[derive(Clone, Copy, Debug)]
+struct Target {
+    at: u32,
+}
+
+impl Target {
+    const NONE: Target = Target { at: NO_KEY };
+
+    /// Lane `lane` of group `group`'s `kind`.
+    fn new(group: usize, lane: usize, kind: TrackKind) -> Target {
+        let field = match kind {
+            TrackKind::Translation => 0,
+            TrackKind::Rotation => 3,
+            TrackKind::Scale => 7,
+        };
+        Target {
+            at: (group * FLOATS_PER_GROUP + field * LANES + lane) as u32,
+        }
+    }
+}
+
+/// Floats of one [`SoaTransform`]: translation x, y, z, rotation x, y, z, w, scale x, y, z,
+/// four lanes each.
+const FLOATS_PER_GROUP: usize = 40;
+const _: () = assert!(std::mem::size_of::<SoaTransform>() == FLOATS_PER_GROUP * 4);
+
+/// `pose` as its floats.
+#[inline(always)]
+fn pose_floats(pose: &mut [SoaTransform]) -> &mut [f32] {
+    let len = pose.len() * FLOATS_PER_GROUP;
+    // SAFETY: `SoaTransform` is `#[repr(C)]` of ten `Vec4`s, each four `f32`s, without
+    // padding (size asserted above), so `pose` is exactly `len` initialized `f32`s, aligned
+    // for `f32`; any bits are a valid `f32`, and the borrow stays exclusive.
+    unsafe { std::slice::from_raw_parts_mut(pose.as_mut_ptr().cast::<f32>(), len) }
 }
 
 /// A segmented track: where it is in the clip's track table and in the slots.
@@ -82,6 +128,17 @@ pub struct CompressedSampler<'a> {
     /// Segmented tracks, in the track table's order (the order of a segment's headers).
     tracks: Vec<SlotTrack>,
     keyed: Vec<KeyedTrack>,
+    /// Every slot's keys in every segment: `keys[s · slots + slot]`.
+    keys: Vec<LaneKeys>,
+    /// Every segmented track's header in every segment: `headers[s · tracks + t]`, kept
+    /// only where some lane is slow (the reference decoder reads those).
+    headers: Vec<LaneHeader>,
+    /// Per segment: the position (segment-local) from which a sample may need the next
+    /// segment's first keys (a little before the first track reaches its last key: the
+    /// division that picks a key may round up to the last one).
+    next_from: Vec<f32>,
+    /// Keys are read with AVX2 ([`SimdLevel::detect`]).
+    avx2: bool,
 }
 
 /// The two decoded keys of one slot's lanes and where they sit on the segment's grid.
@@ -105,8 +162,7 @@ impl Window {
 }
 
 /// Sampling state of one playing instance of a [`CompressedSampler`]'s clip (made by
-/// [`CompressedSampler::cursor`]; about 400 bytes per animated channel of four joints, and
-/// 100 per animated track: 6.7 KB for the 68 joints of ozz's walk).
+/// [`CompressedSampler::cursor`]; about 270 bytes per slot of four animated tracks).
 #[derive(Clone, Debug)]
 pub struct CompressedCursor {
     /// The clip this cursor follows: its buffer's address and checksum.
@@ -120,11 +176,6 @@ pub struct CompressedCursor {
     /// Segment-local positions `[lo, hi)` over which no track's earlier key changes.
     lo: f32,
     hi: f32,
-    /// Per segmented track: its header in the current segment (read by the reference
-    /// decoder for raw keys).
-    headers: Vec<SegKeys>,
-    /// The same for the next segment (once read).
-    next_headers: Vec<SegKeys>,
     /// Per slot, in one block (a crowd streams through it).
     slots: Vec<SlotState>,
 }
@@ -134,9 +185,14 @@ pub struct CompressedCursor {
 /// (read when a key is passed).
 #[derive(Clone, Copy, Debug)]
 struct SlotState {
+    /// Segment-local positions `[lo, hi)` over which no lane's earlier key changes.
+    lo: f32,
+    hi: f32,
+    /// The earlier key of the bracket last located, per lane (−1: none yet; exact small
+    /// integers).
+    k0: Vec4,
     window: Window,
     path: Path,
-    keys: LaneKeys,
     next_first: [Vec4; 4],
 }
 
@@ -144,9 +200,7 @@ impl CompressedCursor {
     /// Bytes the cursor holds (its own size and its buffers).
     #[must_use]
     pub fn size_bytes(&self) -> usize {
-        std::mem::size_of::<Self>()
-            + 2 * self.headers.len() * std::mem::size_of::<SegKeys>()
-            + self.slots.len() * std::mem::size_of::<SlotState>()
+        std::mem::size_of::<Self>() + self.slots.len() * std::mem::size_of::<SlotState>()
     }
 }
 
@@ -158,18 +212,11 @@ impl<'a> CompressedSampler<'a> {
         check_len("compressed sampler rest pose", joints, rest.len())?;
         let mut constant = vec![SoaTransform::IDENTITY; group_count(joints)];
         to_soa(&rest[..joints], &mut constant);
-        // Per slot: group, channel, and the segmented track on each lane.
-        let mut layout: Vec<(u32, u8, [u32; 4])> = Vec::new();
-        let mut slot_of = std::collections::HashMap::new();
         let mut tracks = Vec::new();
+        let mut targets = Vec::new();
         let mut keyed = Vec::new();
         for (i, desc) in clip.tracks.iter().enumerate() {
             let (group, lane) = (desc.joint as usize / LANES, desc.joint as usize % LANES);
-            let channel = match desc.kind {
-                TrackKind::Rotation => 0u8,
-                TrackKind::Translation => 1,
-                TrackKind::Scale => 2,
-            };
             match desc.format {
                 TrackFormat::Constant => {
                     write_lane(
@@ -185,42 +232,99 @@ impl<'a> CompressedSampler<'a> {
                     lane: lane as u8,
                 }),
                 TrackFormat::Segmented => {
-                    let slot = *slot_of.entry((group, channel)).or_insert_with(|| {
-                        layout.push((group as u32, channel, [NO_KEY; 4]));
-                        layout.len() - 1
-                    });
-                    layout[slot].2[lane] = tracks.len() as u32;
                     tracks.push(SlotTrack {
                         track: i as u32,
-                        slot: slot as u32,
-                        lane: lane as u8,
+                        slot: 0,
+                        lane: 0,
                     });
+                    targets.push((desc.kind, Target::new(group, lane, desc.kind)));
                 }
             }
         }
-        let slots = layout
-            .into_iter()
-            .map(|(group, channel, lanes)| {
+        // Rotations four to a slot in track order, then the vectors.
+        let mut slots = Vec::new();
+        for rotation in [true, false] {
+            let kind: Vec<usize> = (0..tracks.len())
+                .filter(|&t| (targets[t].0 == TrackKind::Rotation) == rotation)
+                .collect();
+            for chunk in kind.chunks(LANES) {
+                let mut lanes = [NO_KEY; 4];
+                let mut slot_targets = [Target::NONE; 4];
+                for (lane, &t) in chunk.iter().enumerate() {
+                    lanes[lane] = t as u32;
+                    slot_targets[lane] = targets[t].1;
+                    tracks[t].slot = slots.len() as u32;
+                    tracks[t].lane = lane as u8;
+                }
                 let descs = lanes.map(|t| {
                     (t != NO_KEY).then(|| &clip.tracks[tracks[t as usize].track as usize])
                 });
-                ChannelSlot {
-                    group,
-                    channel,
+                slots.push(ChannelSlot {
+                    rotation,
                     animated: BVec4A::from_array(descs.map(|d| d.is_some())),
                     step: BVec4A::from_array(descs.map(|d| d.is_some_and(|d| d.step))),
                     lanes,
-                    constants: LaneConstants::new(descs, channel == 0),
-                }
-            })
-            .collect();
+                    targets: slot_targets,
+                    constants: LaneConstants::new(descs, rotation),
+                });
+            }
+        }
+        // Every segment's headers, parsed once (each cursor used to parse them on entry).
+        let data = clip.data();
+        let mut headers: Vec<LaneHeader> =
+            Vec::with_capacity(tracks.len() * clip.segment_count as usize);
+        let mut next_from = Vec::with_capacity(clip.segment_count as usize);
+        for s in 0..clip.segment_count {
+            let seg = clip.segment(s);
+            let mut at = clip.segment_offset(s);
+            let mut from = f32::INFINITY;
+            for t in &tracks {
+                let keys = SegKeys::parse(&clip.tracks[t.track as usize], data, at, &seg);
+                at = keys.end;
+                from = from.min(((keys.key_count - 1) * keys.stride) as f32 - 1.0);
+                headers.push(LaneHeader::new(&keys));
+            }
+            next_from.push(from);
+        }
+        let n = tracks.len();
+        let mut keys = vec![LaneKeys::IDLE; slots.len() * clip.segment_count as usize];
+        let mut any_slow = false;
+        for (s, seg_keys) in keys.chunks_exact_mut(slots.len().max(1)).enumerate() {
+            for (t, h) in tracks.iter().zip(&headers[s * n..(s + 1) * n]) {
+                seg_keys[t.slot as usize].set_lane(t.lane as usize, h, data.len());
+            }
+            any_slow |= seg_keys.iter().any(|k| k.slow.contains(&true));
+        }
+        if !any_slow {
+            // Only the reference decoder, for slow lanes, reads them.
+            headers = Vec::new();
+        }
         Ok(CompressedSampler {
+            keys,
+            headers,
+            next_from,
+            avx2: SimdLevel::detect() == SimdLevel::Avx2Fma,
             clip,
             constant,
             slots,
             tracks,
             keyed,
         })
+    }
+
+    /// Bytes the sampler holds beside the clip's buffer: the constant pose, the layout and
+    /// the per-segment tables.
+    #[must_use]
+    pub fn size_bytes(&self) -> usize {
+        use std::mem::size_of;
+        size_of::<Self>()
+            + self.constant.len() * size_of::<SoaTransform>()
+            + self.slots.len() * size_of::<ChannelSlot>()
+            + self.tracks.len() * size_of::<SlotTrack>()
+            + self.keyed.len() * size_of::<KeyedTrack>()
+            + self.keys.len() * size_of::<LaneKeys>()
+            + self.headers.len() * size_of::<LaneHeader>()
+            + self.next_from.len() * size_of::<f32>()
     }
 
     /// The clip sampled.
@@ -255,13 +359,13 @@ impl<'a> CompressedSampler<'a> {
             next_from: 0.0,
             lo: 0.0,
             hi: -1.0,
-            headers: vec![SegKeys::EMPTY; self.tracks.len()],
-            next_headers: vec![SegKeys::EMPTY; self.tracks.len()],
             slots: vec![
                 SlotState {
+                    lo: 0.0,
+                    hi: -1.0,
                     window: Window::EMPTY,
                     path: Path::Nlerp,
-                    keys: LaneKeys::IDLE,
+                    k0: Vec4::NEG_ONE,
                     next_first: [Vec4::ZERO; 4],
                 };
                 self.slots.len()
@@ -283,7 +387,7 @@ impl<'a> CompressedSampler<'a> {
         let here = clip.segment(s);
         let offset = pos - here.start as f32;
         if cursor.segment != s {
-            self.enter(cursor, s, &here);
+            self.enter(cursor, s);
         }
         if !(offset >= cursor.lo && offset < cursor.hi) {
             self.locate(cursor, offset, &here);
@@ -294,13 +398,13 @@ impl<'a> CompressedSampler<'a> {
         // Tracks keyed at every sample share one fraction: their coefficients once.
         let common = Vec4::splat(offset - offset.floor());
         let shared = SlerpCoefficients::lanes(common);
+        let floats = pose_floats(output);
         for (slot, state) in self.slots.iter().zip(&cursor.slots) {
             let (w, path) = (&state.window, state.path);
             let mut alpha = ((at - w.p0) * w.inv_span).clamp(Vec4::ZERO, Vec4::ONE);
             let held = alpha.cmpge(Vec4::splat(1.0 - STEP_SNAP));
             alpha = Vec4::select(slot.step, Vec4::select(held, Vec4::ONE, Vec4::ZERO), alpha);
-            let out = &mut output[slot.group as usize];
-            if slot.channel == 0 {
+            if slot.rotation {
                 let a = SoaQuat {
                     x: w.a[0],
                     y: w.a[1],
@@ -326,31 +430,29 @@ impl<'a> CompressedSampler<'a> {
                     }
                     Path::Trigonometric => trigonometric_slerp4(&a, &b, alpha),
                 };
-                let m = slot.animated;
-                let c = out.rotation;
-                out.rotation = SoaQuat {
-                    x: Vec4::select(m, r.x, c.x),
-                    y: Vec4::select(m, r.y, c.y),
-                    z: Vec4::select(m, r.z, c.z),
-                    w: Vec4::select(m, r.w, c.w),
-                };
+                let (x, y, z, w) = (
+                    r.x.to_array(),
+                    r.y.to_array(),
+                    r.z.to_array(),
+                    r.w.to_array(),
+                );
+                for (l, t) in slot.targets.iter().enumerate() {
+                    if t.at == NO_KEY {
+                        break;
+                    }
+                    let f = &mut floats[t.at as usize..t.at as usize + 13];
+                    (f[0], f[4], f[8], f[12]) = (x[l], y[l], z[l], w[l]);
+                }
             } else {
-                let v = SoaVec3 {
-                    x: w.a[0] + (w.b[0] - w.a[0]) * alpha,
-                    y: w.a[1] + (w.b[1] - w.a[1]) * alpha,
-                    z: w.a[2] + (w.b[2] - w.a[2]) * alpha,
-                };
-                let m = slot.animated;
-                let c = if slot.channel == 1 {
-                    &mut out.translation
-                } else {
-                    &mut out.scale
-                };
-                *c = SoaVec3 {
-                    x: Vec4::select(m, v.x, c.x),
-                    y: Vec4::select(m, v.y, c.y),
-                    z: Vec4::select(m, v.z, c.z),
-                };
+                let lerp = |c: usize| (w.a[c] + (w.b[c] - w.a[c]) * alpha).to_array();
+                let (x, y, z) = (lerp(0), lerp(1), lerp(2));
+                for (l, t) in slot.targets.iter().enumerate() {
+                    if t.at == NO_KEY {
+                        break;
+                    }
+                    let f = &mut floats[t.at as usize..t.at as usize + 9];
+                    (f[0], f[4], f[8]) = (x[l], y[l], z[l]);
+                }
             }
         }
         if !self.keyed.is_empty() {
@@ -363,61 +465,44 @@ impl<'a> CompressedSampler<'a> {
         }
     }
 
-    /// Parses segment `s`'s headers (the next segment's first keys are read when a track
-    /// first needs them).
-    #[cold]
-    fn enter(&self, cursor: &mut CompressedCursor, s: u32, here: &Segment) {
-        let clip = self.clip;
-        let data = clip.data();
-        let mut at = clip.segment_offset(s);
-        let mut next_from = f32::INFINITY;
-        let ahead = cursor.next_ready && cursor.segment != NO_KEY && s == cursor.segment + 1;
-        if ahead {
-            std::mem::swap(&mut cursor.headers, &mut cursor.next_headers);
-        }
+    /// Sets the cursor's keys to segment `s`'s (the next segment's first keys are read when
+    /// a track first needs them).
+    fn enter(&self, cursor: &mut CompressedCursor, s: u32) {
         for state in &mut cursor.slots {
-            state.keys.ranged = false;
-        }
-        for (t, header) in self.tracks.iter().zip(cursor.headers.iter_mut()) {
-            if !ahead {
-                let desc = &clip.tracks[t.track as usize];
-                *header = SegKeys::parse(desc, data, at, here);
-                at = header.end;
-            }
-            let keys = *header;
-            cursor.slots[t.slot as usize]
-                .keys
-                .set_lane(t.lane as usize, &keys);
-            // A little early: the division that picks a key may round up to the last one.
-            next_from = next_from.min(((keys.key_count - 1) * keys.stride) as f32 - 1.0);
+            (state.lo, state.hi) = (0.0, -1.0);
+            state.k0 = Vec4::NEG_ONE;
         }
         cursor.segment = s;
         cursor.next_ready = false;
-        cursor.next_from = next_from;
+        cursor.next_from = self.next_from[s as usize];
         cursor.lo = 0.0;
         cursor.hi = -1.0;
+    }
+
+    /// Segment `s`'s keys, per slot.
+    #[inline]
+    fn segment_keys(&self, s: u32) -> &[LaneKeys] {
+        let n = self.slots.len();
+        &self.keys[s as usize * n..(s as usize + 1) * n]
+    }
+
+    /// Segment `s`'s headers, in track order (where kept).
+    #[inline]
+    fn segment_headers(&self, s: u32) -> &[LaneHeader] {
+        let n = self.tracks.len();
+        // (Empty without slow lanes: nothing reads them then.)
+        self.headers
+            .get(s as usize * n..(s as usize + 1) * n)
+            .unwrap_or(&[])
     }
 
     /// Decodes the first key of every track in the segment after `s`, four lanes at once.
     #[cold]
     fn read_next(&self, cursor: &mut CompressedCursor, s: u32) {
-        let clip = self.clip;
-        let data = clip.data();
-        let next = clip.segment(s + 1);
-        let mut at = clip.segment_offset(s + 1);
-        for (t, header) in self.tracks.iter().zip(cursor.next_headers.iter_mut()) {
-            let desc = &clip.tracks[t.track as usize];
-            *header = SegKeys::parse(desc, data, at, &next);
-            at = header.end;
-        }
-        for (si, slot) in self.slots.iter().enumerate() {
-            let mut k = LaneKeys::IDLE;
-            for (lane, &t) in slot.lanes.iter().enumerate() {
-                if t != NO_KEY {
-                    k.set_lane(lane, &cursor.next_headers[t as usize]);
-                }
-            }
-            cursor.slots[si].next_first = self.decode(si, &k, &cursor.next_headers, data, [0; 4]);
+        let data = self.clip.data();
+        let headers = self.segment_headers(s + 1);
+        for (si, k) in self.segment_keys(s + 1).iter().enumerate() {
+            cursor.slots[si].next_first = self.decode(si, k, headers, data, Vec4::ZERO);
         }
         cursor.next_ready = true;
     }
@@ -432,73 +517,62 @@ impl<'a> CompressedSampler<'a> {
             self.read_next(cursor, cursor.segment);
         }
         let (mut lo, mut hi) = (0.0f32, f32::INFINITY);
-        let last_sample = (here.owned - 1) as f32;
+        let last_sample = Vec4::splat((here.owned - 1) as f32);
+        let at = Vec4::splat(offset);
+        let keys = self.segment_keys(cursor.segment);
+        let headers = self.segment_headers(cursor.segment);
         for (si, slot) in self.slots.iter().enumerate() {
             let state = &mut cursor.slots[si];
-            let k = &mut state.keys;
-            let mut k0 = [0u32; 4];
-            let mut changed = false;
-            let mut all_forward = true;
-            let mut advanced = [false; 4];
-            let mut inner = [false; 4];
-            for lane in 0..4 {
-                let (stride, count, old) = k.lane(lane);
-                let key = ((offset / stride as f32) as u32).min(count - 1);
-                k0[lane] = key;
-                // Valid while the earlier key stays k0: [k0·stride, (k0 + 1)·stride).
-                lo = lo.max((key * stride) as f32);
-                inner[lane] = key + 1 < count;
-                if inner[lane] {
-                    hi = hi.min(((key + 1) * stride) as f32);
-                }
-                changed |= key != old;
-                advanced[lane] = old != NO_KEY && key == old + 1;
-                all_forward &= key == old || advanced[lane];
-            }
-            if !changed {
+            if offset >= state.lo && offset < state.hi {
+                lo = lo.max(state.lo);
+                hi = hi.min(state.hi);
                 continue;
             }
+            let k = &keys[si];
+            // The earlier key per lane, `⌊offset / stride⌋` up to the last (exact: small
+            // integers in f32, a correctly rounded quotient truncated).
+            // (Clamped both ways, NaN included: the key picks the bytes read.)
+            let key = (at / k.stride).max(Vec4::ZERO).min(k.last).trunc();
+            let start = key * k.stride;
+            let inner = key.cmplt(k.last);
+            let end = start + k.stride;
+            // Valid while every lane's earlier key stays: [max start, min inner end).
+            let slot_lo = start.max_element();
+            let slot_hi = Vec4::select(inner, end, Vec4::INFINITY).min_element();
+            (state.lo, state.hi) = (slot_lo, slot_hi);
+            lo = lo.max(slot_lo);
+            hi = hi.min(slot_hi);
+            let old = state.k0;
+            if key.cmpeq(old).all() {
+                continue;
+            }
+            let advanced = key.cmpeq(old + Vec4::ONE) & old.cmpge(Vec4::ZERO);
+            let all_forward = (key.cmpeq(old) | advanced).all();
+            let next_key = Vec4::select(inner, key + Vec4::ONE, key);
+            state.k0 = key;
             let w = &state.window;
             // Forward by one key: the later keys become the earlier ones.
             let a = if all_forward {
-                let m = BVec4A::from_array(advanced);
-                [0, 1, 2, 3].map(|c| Vec4::select(m, w.b[c], w.a[c]))
+                [0, 1, 2, 3].map(|c| Vec4::select(advanced, w.b[c], w.a[c]))
             } else {
-                self.decode(si, k, &cursor.headers, data, k0)
+                self.decode(si, k, headers, data, key)
             };
-            let k1 = [0, 1, 2, 3].map(|l| if inner[l] { k0[l] + 1 } else { k0[l] });
-            let mut b = self.decode(si, k, &cursor.headers, data, k1);
-            let mut p0 = [0.0f32; 4];
-            let mut inv_span = [0.0f32; 4];
-            let mut outer = [false; 4];
-            for lane in 0..4 {
-                let stride = k.stride[lane] as u32;
-                let key_offset = |key: u32| ((key * stride) as f32).min(last_sample);
-                p0[lane] = key_offset(k0[lane]);
-                inv_span[lane] = if inner[lane] {
-                    1.0 / (key_offset(k0[lane] + 1) - p0[lane])
-                } else if !here.last {
-                    1.0 / (here.owned as f32 - p0[lane])
-                } else {
-                    // The last key of the clip: hold it (the fraction is 0).
-                    0.0
-                };
-                outer[lane] = !inner[lane];
-            }
-            let outer = BVec4A::from_array(outer);
+            let mut b = self.decode(si, k, headers, data, next_key);
+            let p0 = start.min(last_sample);
+            let inv_span = if here.last {
+                // After the clip's last key: hold it (the fraction is 0).
+                Vec4::select(inner, Vec4::ONE / (end.min(last_sample) - p0), Vec4::ZERO)
+            } else {
+                let beyond = Vec4::splat(here.owned as f32);
+                Vec4::ONE / (Vec4::select(inner, end.min(last_sample), beyond) - p0)
+            };
             let next = &state.next_first;
             for c in 0..4 {
                 let beyond = if here.last { a[c] } else { next[c] };
-                b[c] = Vec4::select(outer, beyond, b[c]);
+                b[c] = Vec4::select(inner, b[c], beyond);
             }
-            k.set_k0(k0);
-            let w = Window {
-                a,
-                b,
-                p0: Vec4::from_array(p0),
-                inv_span: Vec4::from_array(inv_span),
-            };
-            if slot.channel == 0 {
+            let w = Window { a, b, p0, inv_span };
+            if slot.rotation {
                 let d =
                     (w.a[0] * w.b[0] + w.a[1] * w.b[1] + w.a[2] * w.b[2] + w.a[3] * w.b[3]).abs();
                 let min = Vec4::select(slot.animated, d, Vec4::ONE).min_element();
@@ -516,26 +590,29 @@ impl<'a> CompressedSampler<'a> {
         cursor.hi = hi;
     }
 
-    /// Keys `key[lane]` of slot `si`'s lanes (slow lanes through the reference decoder).
+    /// Keys `key[lane]` (exact integers) of slot `si`'s lanes (slow lanes through the
+    /// reference decoder).
     #[inline(always)]
     fn decode(
         &self,
         si: usize,
         k: &LaneKeys,
-        headers: &[SegKeys],
+        headers: &[LaneHeader],
         data: &[u8],
-        key: [u32; 4],
+        key: Vec4,
     ) -> [Vec4; 4] {
         let slot = &self.slots[si];
-        let mut v = decode4(&slot.constants, k, data, key);
+        let mut v = decode4(&slot.constants, k, data, key, self.avx2);
         if k.slow.iter().any(|&s| s) {
+            let key = to_u32(key);
             for lane in 0..4 {
                 let t = slot.lanes[lane];
                 if t == NO_KEY || !k.slow[lane] {
                     continue;
                 }
                 let desc = &self.clip.tracks[self.tracks[t as usize].track as usize];
-                let x = decode_key(desc, &headers[t as usize], data, key[lane]);
+                let keys = headers[t as usize].seg_keys(desc.kind);
+                let x = decode_key(desc, &keys, data, key[lane]);
                 for (c, out) in v.iter_mut().enumerate() {
                     out[lane] = x[c];
                 }

@@ -220,7 +220,7 @@ proptest! {
             let sampler = super::CompressedSampler::new(&clip, &rest).unwrap();
             let mut cursor = sampler.cursor();
             let mut soa = vec![crate::soa::SoaTransform::IDENTITY; sampler.group_count()];
-            for t in [-1.0, 0.0, 0.01, 0.5, 0.49, 1.7, 0.2, 99.0, 1e9] {
+            for t in [-1.0, 0.0, 0.01, 0.5, 0.49, 1.7, 0.2, 99.0, 1e9, f32::NAN, f32::INFINITY, 0.3, f32::NEG_INFINITY] {
                 sampler.sample(&mut cursor, t, &mut soa);
             }
         }
