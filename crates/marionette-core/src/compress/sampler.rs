@@ -139,6 +139,8 @@ pub struct CompressedSampler<'a> {
     next_from: Vec<f32>,
     /// Keys are read with AVX2 ([`SimdLevel::detect`]).
     avx2: bool,
+    /// The clip's buffer address and checksum, which a cursor records.
+    owner: (usize, u32),
 }
 
 /// The two decoded keys of one slot's lanes and where they sit on the segment's grid.
@@ -299,7 +301,13 @@ impl<'a> CompressedSampler<'a> {
             // Only the reference decoder, for slow lanes, reads them.
             headers = Vec::new();
         }
+        let b = clip.as_bytes();
+        let owner = (
+            b.as_ptr() as usize,
+            u32::from_le_bytes([b[12], b[13], b[14], b[15]]),
+        );
         Ok(CompressedSampler {
+            owner,
             keys,
             headers,
             next_from,
@@ -336,11 +344,7 @@ impl<'a> CompressedSampler<'a> {
     /// What identifies the clip to a cursor: its buffer's address and checksum.
     #[inline]
     fn owner(&self) -> (usize, u32) {
-        let b = self.clip.as_bytes();
-        (
-            b.as_ptr() as usize,
-            u32::from_le_bytes([b[12], b[13], b[14], b[15]]),
-        )
+        self.owner
     }
 
     /// SoA groups of the output pose.
@@ -378,6 +382,32 @@ impl<'a> CompressedSampler<'a> {
     /// hold the first or last sample. Allocates nothing; no checks (see
     /// [`CompressedSamplingJob`]), except that a cursor of another clip is reset (which allocates).
     pub fn sample(&self, cursor: &mut CompressedCursor, time: f32, output: &mut [SoaTransform]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: the CPU has AVX2 and FMA (detected when the sampler was made).
+            return unsafe { self.sample_avx2(cursor, time, output) };
+        }
+        self.sample_with(cursor, time, output);
+    }
+
+    /// [`Self::sample`] compiled for AVX2 (the same operations: Rust fuses no multiply-adds,
+    /// so the results have the same bits; the encoding and blends are shorter).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn sample_avx2(
+        &self,
+        cursor: &mut CompressedCursor,
+        time: f32,
+        output: &mut [SoaTransform],
+    ) {
+        self.sample_with(cursor, time, output);
+    }
+
+    #[inline(always)]
+    fn sample_with(&self, cursor: &mut CompressedCursor, time: f32, output: &mut [SoaTransform]) {
         if cursor.owner != self.owner() {
             *cursor = self.cursor();
         }
@@ -393,7 +423,11 @@ impl<'a> CompressedSampler<'a> {
             self.locate(cursor, offset, &here);
         }
         let output = &mut output[..self.constant.len()];
-        output.copy_from_slice(&self.constant);
+        // An element-wise copy, which the compiler keeps inline (vector moves), rather than
+        // a call to `memcpy`.
+        for (o, c) in output.iter_mut().zip(&self.constant) {
+            *o = *c;
+        }
         let at = Vec4::splat(offset);
         // Tracks keyed at every sample share one fraction: their coefficients once.
         let common = Vec4::splat(offset - offset.floor());
@@ -510,6 +544,7 @@ impl<'a> CompressedSampler<'a> {
     /// Brings every slot's two keys to the ones around `offset` (segment-local), decoding
     /// four lanes at once where any lane's bracket changed, and sets the range over which
     /// they stay valid.
+    #[inline(always)]
     fn locate(&self, cursor: &mut CompressedCursor, offset: f32, here: &Segment) {
         let clip = self.clip;
         let data = clip.data();
