@@ -71,8 +71,6 @@ struct Target {
 }
 
 impl Target {
-    const NONE: Target = Target { at: NO_KEY };
-
     /// Lane `lane` of group `group`'s `kind`.
     fn new(group: usize, lane: usize, kind: TrackKind) -> Target {
         let field = match kind {
@@ -152,6 +150,8 @@ struct Window {
     /// Segment-local grid position of the earlier key, and 1 / (the later one's − it).
     p0: Vec4,
     inv_span: Vec4,
+    /// Rotations: −1 on lanes whose later key is negated to go the shortest way round.
+    sign: Vec4,
 }
 
 impl Window {
@@ -160,6 +160,7 @@ impl Window {
         b: [Vec4::ZERO; 4],
         p0: Vec4::ZERO,
         inv_span: Vec4::ZERO,
+        sign: Vec4::ONE,
     };
 }
 
@@ -243,6 +244,23 @@ impl<'a> CompressedSampler<'a> {
                 }
             }
         }
+        // Every segment's headers, parsed once (each cursor used to parse them on entry).
+        let data = clip.data();
+        let mut headers: Vec<LaneHeader> =
+            Vec::with_capacity(tracks.len() * clip.segment_count as usize);
+        let mut next_from = Vec::with_capacity(clip.segment_count as usize);
+        for s in 0..clip.segment_count {
+            let seg = clip.segment(s);
+            let mut at = clip.segment_offset(s);
+            let mut from = f32::INFINITY;
+            for t in &tracks {
+                let keys = SegKeys::parse(&clip.tracks[t.track as usize], data, at, &seg);
+                at = keys.end;
+                from = from.min(((keys.key_count - 1) * keys.stride) as f32 - 1.0);
+                headers.push(LaneHeader::new(&keys));
+            }
+            next_from.push(from);
+        }
         // Rotations four to a slot in track order, then the vectors.
         let mut slots = Vec::new();
         for rotation in [true, false] {
@@ -251,7 +269,9 @@ impl<'a> CompressedSampler<'a> {
                 .collect();
             for chunk in kind.chunks(LANES) {
                 let mut lanes = [NO_KEY; 4];
-                let mut slot_targets = [Target::NONE; 4];
+                // Lanes without a track write lane 0's target; lanes are written last to first,
+                // so lane 0's value lands last.
+                let mut slot_targets = [targets[chunk[0]].1; 4];
                 for (lane, &t) in chunk.iter().enumerate() {
                     lanes[lane] = t as u32;
                     slot_targets[lane] = targets[t].1;
@@ -270,23 +290,6 @@ impl<'a> CompressedSampler<'a> {
                     constants: LaneConstants::new(descs, rotation),
                 });
             }
-        }
-        // Every segment's headers, parsed once (each cursor used to parse them on entry).
-        let data = clip.data();
-        let mut headers: Vec<LaneHeader> =
-            Vec::with_capacity(tracks.len() * clip.segment_count as usize);
-        let mut next_from = Vec::with_capacity(clip.segment_count as usize);
-        for s in 0..clip.segment_count {
-            let seg = clip.segment(s);
-            let mut at = clip.segment_offset(s);
-            let mut from = f32::INFINITY;
-            for t in &tracks {
-                let keys = SegKeys::parse(&clip.tracks[t.track as usize], data, at, &seg);
-                at = keys.end;
-                from = from.min(((keys.key_count - 1) * keys.stride) as f32 - 1.0);
-                headers.push(LaneHeader::new(&keys));
-            }
-            next_from.push(from);
         }
         let n = tracks.len();
         let mut keys = vec![LaneKeys::IDLE; slots.len() * clip.segment_count as usize];
@@ -451,9 +454,9 @@ impl<'a> CompressedSampler<'a> {
                     z: w.b[2],
                     w: w.b[3],
                 };
-                // The shortest way round: `slerp_shortest` negates the later key.
-                let sign = Vec4::select(a.dot(&b).cmplt(Vec4::ZERO), -Vec4::ONE, Vec4::ONE);
-                let b = b.scaled(sign);
+                // The shortest way round (`slerp_shortest` negates the later key; the sign is
+                // chosen when the keys are).
+                let b = b.scaled(w.sign);
                 let r = match path {
                     Path::Nlerp => nlerp4(&a, &b, alpha),
                     Path::Polynomial if (alpha.cmpeq(common) | !slot.animated).all() => {
@@ -470,20 +473,16 @@ impl<'a> CompressedSampler<'a> {
                     r.z.to_array(),
                     r.w.to_array(),
                 );
-                for (l, t) in slot.targets.iter().enumerate() {
-                    if t.at == NO_KEY {
-                        break;
-                    }
+                for l in (0..4).rev() {
+                    let t = slot.targets[l];
                     let f = &mut floats[t.at as usize..t.at as usize + 13];
                     (f[0], f[4], f[8], f[12]) = (x[l], y[l], z[l], w[l]);
                 }
             } else {
                 let lerp = |c: usize| (w.a[c] + (w.b[c] - w.a[c]) * alpha).to_array();
                 let (x, y, z) = (lerp(0), lerp(1), lerp(2));
-                for (l, t) in slot.targets.iter().enumerate() {
-                    if t.at == NO_KEY {
-                        break;
-                    }
+                for l in (0..4).rev() {
+                    let t = slot.targets[l];
                     let f = &mut floats[t.at as usize..t.at as usize + 9];
                     (f[0], f[4], f[8]) = (x[l], y[l], z[l]);
                 }
@@ -606,8 +605,22 @@ impl<'a> CompressedSampler<'a> {
                 let beyond = if here.last { a[c] } else { next[c] };
                 b[c] = Vec4::select(inner, b[c], beyond);
             }
-            let w = Window { a, b, p0, inv_span };
+            let mut w = Window {
+                a,
+                b,
+                p0,
+                inv_span,
+                sign: Vec4::ONE,
+            };
             if slot.rotation {
+                let quat = |q: &[Vec4; 4]| SoaQuat {
+                    x: q[0],
+                    y: q[1],
+                    z: q[2],
+                    w: q[3],
+                };
+                let dot = quat(&w.a).dot(&quat(&w.b));
+                w.sign = Vec4::select(dot.cmplt(Vec4::ZERO), -Vec4::ONE, Vec4::ONE);
                 let d =
                     (w.a[0] * w.b[0] + w.a[1] * w.b[1] + w.a[2] * w.b[2] + w.a[3] * w.b[3]).abs();
                 let min = Vec4::select(slot.animated, d, Vec4::ONE).min_element();
