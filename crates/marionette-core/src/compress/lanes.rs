@@ -130,8 +130,10 @@ const BY_255: [f32; 256] = {
 /// `r_extent = r′ / 255`.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct LaneKeys {
-    /// `1 / (2^bits − 1)` per component (0: no bits).
+    /// `1 / (2^bits − 1)` per component (0: no bits), and what is added to the scaled
+    /// value (0.5 where there are no bits).
     pub inv: [Vec4; 3],
+    pub half: [Vec4; 3],
     /// Sub-range minimum and extent per component (`r / 255`), when `ranged`.
     pub r_min: [Vec4; 3],
     pub r_ext: [Vec4; 3],
@@ -169,6 +171,7 @@ impl LaneKeys {
     /// Lanes without tracks: one key at stride 1, always "located" (key 0).
     pub(super) const IDLE: LaneKeys = LaneKeys {
         inv: [Vec4::ZERO; 3],
+        half: [Vec4::splat(0.5); 3],
         r_min: [Vec4::ZERO; 3],
         r_ext: [Vec4::ONE; 3],
         stride: Vec4::ONE,
@@ -193,6 +196,7 @@ impl LaneKeys {
         let b = if slow { [0; 3] } else { cb };
         for c in 0..3 {
             self.inv[c].as_mut()[lane] = INV[b[c] as usize];
+            self.half[c].as_mut()[lane] = if b[c] == 0 { 0.5 } else { 0.0 };
             self.mask[c][lane] = ((1u64 << b[c]) - 1) as u32;
         }
         self.shift[0][lane] = b[0] as u32;
@@ -332,8 +336,7 @@ pub(super) fn decode4(
     let mut v = [Vec4::ZERO; 3];
     for i in 0..3 {
         let q = q[i];
-        let half = Vec4::select(k.inv[i].cmpeq(Vec4::ZERO), Vec4::splat(0.5), Vec4::ZERO);
-        let mut x = q * k.inv[i] + half;
+        let mut x = q * k.inv[i] + k.half[i];
         if k.ranged {
             x = k.r_min[i] + k.r_ext[i] * x;
         }
