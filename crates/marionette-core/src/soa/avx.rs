@@ -158,3 +158,152 @@ fn degenerate_pair(a: &[SoaTransform], out: &mut [SoaTransform], ok_mask: i32) {
         }
     }
 }
+
+/// One group's local matrices in column pairs: `a[r]` holds row `r` of columns 0 and 1
+/// (low half: column 0 of the four joints, high half: column 1), `b[r]` of columns 2 and 3
+/// (the translation).
+struct GroupPairs {
+    a: [__m256; 3],
+    b: [__m256; 3],
+}
+
+/// `v` unchanged, through an empty `asm!` the compiler cannot see into: a group's column
+/// pairs are built once, instead of being rebuilt (insert + broadcast) at every use.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn opaque(mut v: __m256) -> __m256 {
+    std::arch::asm!("/* {0} */", inout(ymm_reg) v, options(pure, nomem, nostack, preserves_flags));
+    v
+}
+
+/// `(lo | lo)`, as one `vinsertf128` (1-cycle latency; left to itself the compiler picks a
+/// lane-crossing permute).
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn dup_low(v: __m256) -> __m256 {
+    let o;
+    std::arch::asm!(
+        "vinsertf128 {o}, {v}, {v:x}, 1",
+        o = lateout(ymm_reg) o,
+        v = in(ymm_reg) v,
+        options(pure, nomem, nostack, preserves_flags)
+    );
+    o
+}
+
+/// The four local matrices of `t` (`T · R · S`, glam's quaternion → matrix with the scale
+/// folded into fused multiply-adds), as column pairs.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn group_pairs(t: &SoaTransform) -> GroupPairs {
+    let v = |v: Vec4| -> __m128 { v.into() };
+    let q = &t.rotation;
+    let (x, y, z, w) = (v(q.x), v(q.y), v(q.z), v(q.w));
+    let (x2, y2, z2) = (_mm_add_ps(x, x), _mm_add_ps(y, y), _mm_add_ps(z, z));
+    let (xx, yy, zz) = (_mm_mul_ps(x, x2), _mm_mul_ps(y, y2), _mm_mul_ps(z, z2));
+    let (xy, xz, yz) = (_mm_mul_ps(x, y2), _mm_mul_ps(x, z2), _mm_mul_ps(y, z2));
+    let (sx, sy, sz) = (v(t.scale.x), v(t.scale.y), v(t.scale.z));
+    // (1 − (a + b))·s, (c + a·b)·s and (c − a·b)·s.
+    let diag = |a, b, s| _mm_fnmadd_ps(_mm_add_ps(a, b), s, s);
+    let plus = |a, b, c, s| _mm_mul_ps(_mm_fmadd_ps(a, b, c), s);
+    let minus = |a, b, c, s| _mm_mul_ps(_mm_fnmadd_ps(a, b, c), s);
+    let tr = &t.translation;
+    let p = |lo: __m128, hi: __m128| opaque(_mm256_set_m128(hi, lo));
+    GroupPairs {
+        a: [
+            p(diag(yy, zz, sx), minus(w, z2, xy, sy)),
+            p(plus(w, z2, xy, sx), diag(xx, zz, sy)),
+            p(minus(w, y2, xz, sx), plus(w, x2, yz, sy)),
+        ],
+        b: [
+            p(plus(w, y2, xz, sz), v(tr.x)),
+            p(minus(w, x2, yz, sz), v(tr.y)),
+            p(diag(xx, yy, sz), v(tr.z)),
+        ],
+    }
+}
+
+/// `parent · local` for joint `$j`, lane `$imm & 3` of group `$g` (`$imm` is that lane's
+/// in-lane broadcast pattern): the parent's columns duplicated across both halves, six
+/// broadcasts of the local elements, six fused multiply-adds. `$prev` holds the previous
+/// joint's model matrix as two column pairs and becomes `$j`'s. (A macro: a helper
+/// function with its own target features does not inline eight times.)
+macro_rules! joint_avx {
+    ($imm:literal, $j:expr, $g:expr, $parents:expr, $root:expr, $output:expr, $prev:expr) => {{
+        let (j, g, output): (usize, &GroupPairs, &mut [Mat4]) = ($j, $g, $output);
+        let p = $parents[j];
+        // Usually the previous joint (depth-first order): from registers, not through a
+        // store and a reload.
+        let (p01, p23) = if p as usize + 1 == j {
+            $prev
+        } else if p == crate::skeleton::NO_PARENT {
+            $root
+        } else {
+            load_pairs(&output[p as usize])
+        };
+        let px = dup_low(p01);
+        let py = _mm256_permute2f128_ps::<0x11>(p01, p01);
+        let pz = dup_low(p23);
+        let pw = _mm256_blend_ps::<0xF0>(_mm256_setzero_ps(), p23);
+        let b = |h: __m256| _mm256_permute_ps::<$imm>(h);
+        let c01 = _mm256_fmadd_ps(
+            pz,
+            b(g.a[2]),
+            _mm256_fmadd_ps(py, b(g.a[1]), _mm256_mul_ps(px, b(g.a[0]))),
+        );
+        let c23 = _mm256_fmadd_ps(
+            pz,
+            b(g.b[2]),
+            _mm256_fmadd_ps(py, b(g.b[1]), _mm256_fmadd_ps(px, b(g.b[0]), pw)),
+        );
+        let dst: &mut [f32; 16] = output[j].as_mut();
+        _mm256_storeu_ps(dst.as_mut_ptr(), c01);
+        _mm256_storeu_ps(dst.as_mut_ptr().add(8), c23);
+        $prev = (c01, c23);
+    }};
+}
+
+/// [`super::soa_local_to_model`] with AVX2 + FMA: each group's local matrices in column
+/// pairs, then per joint the affine product with its parent two columns per instruction.
+/// The parent is the previous joint (kept in registers) for most joints of a depth-first
+/// skeleton; any other is reloaded with the stores' own width, so store-to-load forwarding
+/// applies. Roots take `root` as their parent (for an affine `root`, the baseline's 4×4
+/// product). Fused multiply-adds round differently from the baseline (within 1e-6
+/// relative in the tests).
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA. (Indexing is checked: short buffers or bad parents
+/// panic.)
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn local_to_model_avx(
+    parents: &[u32],
+    local: &[SoaTransform],
+    root: Mat4,
+    output: &mut [Mat4],
+) {
+    let n = parents.len();
+    let output = &mut output[..n];
+    let local = &local[..n.div_ceil(4)];
+    let root = load_pairs(&root);
+    let mut prev = root;
+    let full = n / 4;
+    for (gi, t) in local.iter().enumerate() {
+        let g = group_pairs(t);
+        let j = 4 * gi;
+        if gi < full {
+            joint_avx!(0x00, j, &g, parents, root, output, prev);
+            joint_avx!(0x55, j + 1, &g, parents, root, output, prev);
+            joint_avx!(0xAA, j + 2, &g, parents, root, output, prev);
+            joint_avx!(0xFF, j + 3, &g, parents, root, output, prev);
+        } else {
+            // The last, partial group: one to three joints.
+            joint_avx!(0x00, j, &g, parents, root, output, prev);
+            if j + 1 < n {
+                joint_avx!(0x55, j + 1, &g, parents, root, output, prev);
+            }
+            if j + 2 < n {
+                joint_avx!(0xAA, j + 2, &g, parents, root, output, prev);
+            }
+        }
+    }
+}

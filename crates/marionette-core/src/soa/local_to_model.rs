@@ -3,6 +3,7 @@
 //! matrix (affine 3×4 product) in parent-first order.
 
 use super::pose::{SoaTransform, LANES};
+use super::SimdLevel;
 use crate::local_to_model::{check_len, JobError};
 use crate::skeleton::{Skeleton, NO_PARENT};
 use glam::{Mat4, Vec4, Vec4Swizzles};
@@ -95,13 +96,35 @@ pub(crate) fn mul_affine(p: &Mat4, c0: Vec4, c1: Vec4, c2: Vec4, c3: Vec4) -> Ma
 }
 
 /// The kernel: `parents[i] < i` for non-roots (guaranteed by [`Skeleton`]); `local` holds
-/// `parents.len().div_ceil(4)` groups and `output` `parents.len()` matrices.
+/// `parents.len().div_ceil(4)` groups and `output` `parents.len()` matrices. Runs on this
+/// CPU's best [`SimdLevel`].
+#[inline]
 pub fn soa_local_to_model(
     parents: &[u32],
     local: &[SoaTransform],
     root: Mat4,
     output: &mut [Mat4],
 ) {
+    soa_local_to_model_at(SimdLevel::detect(), parents, local, root, output);
+}
+
+/// [`soa_local_to_model`] on a chosen level (unsupported levels fall back to the baseline).
+/// The baseline gives the scalar reference's bits; AVX2 + FMA rounds its fused products
+/// differently (within 1e-6 relative of the reference in the tests).
+pub fn soa_local_to_model_at(
+    level: SimdLevel,
+    parents: &[u32],
+    local: &[SoaTransform],
+    root: Mat4,
+    output: &mut [Mat4],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if level.supported_or_baseline() == SimdLevel::Avx2Fma {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
+        unsafe { super::avx::local_to_model_avx(parents, local, root, output) };
+        return;
+    }
+    let _ = level;
     let n = parents.len();
     let output = &mut output[..n];
     for (g, t) in local.iter().enumerate().take(n.div_ceil(LANES)) {

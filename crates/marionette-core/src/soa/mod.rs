@@ -49,7 +49,7 @@ pub(crate) use clip::{NLERP_COS, POLY_COS};
 pub use layers::{
     accumulate_soa, additive_soa, finish_accum_soa, lerp_weights, override_soa, soa_mask, SoaAccum,
 };
-pub use local_to_model::{soa_local_to_model, SoaLocalToModelJob};
+pub use local_to_model::{soa_local_to_model, soa_local_to_model_at, SoaLocalToModelJob};
 pub use palette::{
     affine_palette_at, affine_palette_kernel, inverse_binds_are_affine, AffinePalette,
 };

@@ -189,11 +189,13 @@ fn check_layout(seed: u64, skel: &Skeleton, clip: &Clip, soa: &SoaClip, rng: &mu
         let e = rel_err(&pose_values(&aos), &pose_values(&reference));
         worst_pose = worst_pose.max(e);
         assert!(e <= 1e-6, "seed {seed} t {t}: pose error {e:e}");
-        soa_local_to_model(skel.parents(), &out, Mat4::IDENTITY, &mut fast_model);
         local_to_model(skel.parents(), &reference, Mat4::IDENTITY, &mut ref_model);
-        let e = mat_err(&fast_model, &ref_model);
-        worst_model = worst_model.max(e);
-        assert!(e <= 1e-6, "seed {seed} t {t}: model error {e:e}");
+        for level in LEVELS {
+            soa_local_to_model_at(level, skel.parents(), &out, Mat4::IDENTITY, &mut fast_model);
+            let e = mat_err(&fast_model, &ref_model);
+            worst_model = worst_model.max(e);
+            assert!(e <= 1e-6, "seed {seed} t {t} {level:?}: model error {e:e}");
+        }
     }
     if worst_pose > 0.0 || worst_model > 0.0 {
         eprintln!("seed {seed}: pose {worst_pose:e}, model {worst_model:e}");
@@ -237,12 +239,17 @@ fn check_against_source(seed: u64, joints: usize) {
         }
         .run()
         .unwrap();
-        soa_local_to_model(skel.parents(), &out, Mat4::IDENTITY, &mut fast_model);
         local_to_model(skel.parents(), &scalar, Mat4::IDENTITY, &mut ref_model);
-        let e = mat_err(&fast_model, &ref_model);
-        // Two f32 evaluations of one curve (the source's key intervals vs the union's
-        // sub-intervals) along chains up to 18 joints deep: rounding, not method, at 5e-6.
-        assert!(e <= 5e-6, "seed {seed} t {t}: model error vs source {e:e}");
+        for level in LEVELS {
+            soa_local_to_model_at(level, skel.parents(), &out, Mat4::IDENTITY, &mut fast_model);
+            let e = mat_err(&fast_model, &ref_model);
+            // Two f32 evaluations of one curve (the source's key intervals vs the union's
+            // sub-intervals) along chains up to 18 joints deep: rounding, not method, at 5e-6.
+            assert!(
+                e <= 5e-6,
+                "seed {seed} t {t} {level:?}: model error vs source {e:e}"
+            );
+        }
     }
 }
 
@@ -365,28 +372,101 @@ fn bad_input_is_a_typed_error() {
     assert!(lerp_soa_poses(&out.clone(), &out.clone(), 1.5, &mut out).is_err());
 }
 
+/// Both SIMD levels (the baseline, and AVX2 + FMA where this CPU has it).
+const LEVELS: [SimdLevel; 2] = [SimdLevel::Baseline, SimdLevel::Avx2Fma];
+
+/// Model matrices in f64 from the same local pose: the exact value both f32 paths round.
+fn model_f64(parents: &[u32], pose: &[Transform], root: Mat4) -> Vec<glam::DMat4> {
+    let mut out: Vec<glam::DMat4> = Vec::with_capacity(pose.len());
+    for (j, t) in pose.iter().enumerate() {
+        let local = glam::DMat4::from_scale_rotation_translation(
+            t.scale.as_dvec3(),
+            t.rotation.as_dquat(),
+            t.translation.as_dvec3(),
+        );
+        let parent = match parents[j] {
+            crate::skeleton::NO_PARENT => root.as_dmat4(),
+            p => out[p as usize],
+        };
+        out.push(parent * local);
+    }
+    out
+}
+
+/// [`mat_err`] against f64 matrices.
+fn mat_err_f64(a: &[Mat4], b: &[glam::DMat4]) -> f64 {
+    let scale = b
+        .iter()
+        .flat_map(|m| m.to_cols_array())
+        .fold(1.0f64, |m, v| m.max(v.abs()));
+    let diff = a
+        .iter()
+        .zip(b)
+        .flat_map(|(x, y)| x.to_cols_array().into_iter().zip(y.to_cols_array()))
+        .map(|(p, q)| (f64::from(p) - q).abs())
+        .fold(0.0, f64::max);
+    diff / scale
+}
+
+/// A skeleton with several roots and parents that are rarely the previous joint.
+fn forest(n: usize, rng: &mut Lcg) -> Skeleton {
+    let joints = (0..n)
+        .map(|i| JointDef {
+            name: format!("f{i}"),
+            parent: (i % 7 != 0).then(|| (rng.next() * i as f32) as usize),
+            rest: Transform::IDENTITY,
+        })
+        .collect::<Vec<_>>();
+    Skeleton::new(&joints).unwrap().0
+}
+
 #[test]
-fn local_to_model_matches_scalar_on_identical_poses() {
+fn local_to_model_matches_scalar_and_f64_at_every_level() {
     let mut rng = Lcg(11);
-    for joints in [1usize, 4, 7, 22, 67] {
-        let skel = skeleton(joints, &mut rng);
-        let pose: Vec<Transform> = (0..joints)
-            .map(|_| Transform {
-                translation: Vec3::new(rng.next(), rng.next(), rng.next()) * 2.0 - 1.0,
-                rotation: rng.quat(),
-                scale: Vec3::new(0.5 + rng.next(), 0.5 + rng.next(), 0.5 + rng.next()),
-            })
-            .collect();
-        let mut soa = vec![SoaTransform::IDENTITY; group_count(joints)];
-        to_soa(&pose, &mut soa);
-        let root = Mat4::from_rotation_x(0.3) * Mat4::from_translation(Vec3::new(1.0, 2.0, 3.0));
-        let (mut fast, mut reference) =
-            (vec![Mat4::IDENTITY; joints], vec![Mat4::IDENTITY; joints]);
-        soa_local_to_model(skel.parents(), &soa, root, &mut fast);
-        local_to_model(skel.parents(), &pose, root, &mut reference);
-        let e = mat_err(&fast, &reference);
-        eprintln!("{joints} joints: {e:e}");
-        assert!(e <= 1e-6, "{joints} joints: {e:e}");
+    let mut worst = [(0.0f32, 0.0f64); 2];
+    for joints in [1usize, 2, 3, 4, 5, 7, 8, 22, 67, 68, 130] {
+        for shape in 0..2 {
+            let skel = if shape == 0 {
+                skeleton(joints, &mut rng)
+            } else {
+                forest(joints, &mut rng)
+            };
+            let pose: Vec<Transform> = (0..joints)
+                .map(|_| Transform {
+                    translation: Vec3::new(rng.next(), rng.next(), rng.next()) * 2.0 - 1.0,
+                    rotation: rng.quat(),
+                    scale: Vec3::new(0.5 + rng.next(), 0.5 + rng.next(), 0.5 + rng.next()),
+                })
+                .collect();
+            let mut soa = vec![SoaTransform::IDENTITY; group_count(joints)];
+            to_soa(&pose, &mut soa);
+            let root =
+                Mat4::from_rotation_x(0.3) * Mat4::from_translation(Vec3::new(1.0, 2.0, 3.0));
+            let mut reference = vec![Mat4::IDENTITY; joints];
+            local_to_model(skel.parents(), &pose, root, &mut reference);
+            let exact = model_f64(skel.parents(), &pose, root);
+            for (k, level) in LEVELS.into_iter().enumerate() {
+                // Longer output buffers are fine; the extra matrices stay untouched.
+                let mut fast = vec![Mat4::ZERO; joints + 1];
+                soa_local_to_model_at(level, skel.parents(), &soa, root, &mut fast);
+                assert_eq!(fast[joints], Mat4::ZERO);
+                let e = mat_err(&fast[..joints], &reference);
+                let e64 = mat_err_f64(&fast[..joints], &exact);
+                worst[k] = (worst[k].0.max(e), worst[k].1.max(e64));
+                assert!(e <= 1e-6, "{joints} joints {level:?}: {e:e} vs scalar");
+                assert!(e64 <= 2e-6, "{joints} joints {level:?}: {e64:e} vs f64");
+                if level == SimdLevel::Baseline {
+                    // The baseline does the scalar path's operations: its very values.
+                    assert_eq!(&fast[..joints], &reference[..], "{joints} joints");
+                }
+            }
+        }
+    }
+    for (level, (e, e64)) in LEVELS.iter().zip(worst) {
+        eprintln!(
+            "{level:?} (runs as {:?}): vs scalar {e:e}, vs f64 {e64:e}",
+            level.supported_or_baseline()
+        );
     }
 }
 
