@@ -90,11 +90,13 @@ unsafe fn store_field_pair(pair: &mut [SoaTransform], k: usize, v: __m256) {
     _mm256_storeu2_m128(base.add(4 * FIELDS + 4 * k), base.add(4 * k), v);
 }
 
-/// [`super::lerp_soa_kernel`] on pairs of groups, eight joints per instruction, with the
-/// same operations in the same order (no fused multiply-adds): bit-identical results.
+/// [`super::lerp_soa_kernel`] on pairs of groups, eight joints per instruction: the same
+/// steps with fused multiply-adds, and the rotations scaled by one reciprocal of their
+/// length (rounding differs from the baseline's division by a few ulps).
 ///
 /// # Safety
-/// The CPU must support AVX2; `a`, `b` and `out` hold the same even number of groups.
+/// The CPU must support AVX2 and FMA; `a`, `b` and `out` hold the same even number of
+/// groups.
 #[target_feature(enable = "avx2,fma")]
 pub(crate) unsafe fn lerp_pairs_avx(
     a: &[SoaTransform],
@@ -104,15 +106,17 @@ pub(crate) unsafe fn lerp_pairs_avx(
 ) {
     let (wa, wb) = (_mm256_set1_ps(1.0 - weight_b), _mm256_set1_ps(weight_b));
     let sign = _mm256_set1_ps(-0.0);
+    let one = _mm256_set1_ps(1.0);
     for ((x, y), o) in a
         .chunks_exact(2)
         .zip(b.chunks_exact(2))
         .zip(out.chunks_exact_mut(2))
     {
         let lerp = |k: usize| {
-            _mm256_add_ps(
+            _mm256_fmadd_ps(
+                load_field_pair(y, k),
+                wb,
                 _mm256_mul_ps(load_field_pair(x, k), wa),
-                _mm256_mul_ps(load_field_pair(y, k), wb),
             )
         };
         for k in [0, 1, 2, 7, 8, 9] {
@@ -122,25 +126,23 @@ pub(crate) unsafe fn lerp_pairs_avx(
         let qb = [3, 4, 5, 6].map(|k| load_field_pair(y, k));
         let dot = |p: &[__m256; 4], q: &[__m256; 4]| {
             _mm256_add_ps(
-                _mm256_add_ps(_mm256_mul_ps(p[0], q[0]), _mm256_mul_ps(p[2], q[2])),
-                _mm256_add_ps(_mm256_mul_ps(p[1], q[1]), _mm256_mul_ps(p[3], q[3])),
+                _mm256_fmadd_ps(p[0], q[0], _mm256_mul_ps(p[2], q[2])),
+                _mm256_fmadd_ps(p[1], q[1], _mm256_mul_ps(p[3], q[3])),
             )
         };
         // Flip b into a's hemisphere by the dot product's sign bit.
         let flip = _mm256_and_ps(dot(&qa, &qb), sign);
         let q: [__m256; 4] = std::array::from_fn(|c| {
-            _mm256_add_ps(
-                _mm256_mul_ps(qa[c], wa),
-                _mm256_mul_ps(_mm256_xor_ps(qb[c], flip), wb),
-            )
+            _mm256_fmadd_ps(_mm256_xor_ps(qb[c], flip), wb, _mm256_mul_ps(qa[c], wa))
         });
         let len = _mm256_sqrt_ps(dot(&q, &q));
+        let inv = _mm256_div_ps(one, len);
         let ok = _mm256_and_ps(
             _mm256_cmp_ps::<_CMP_GT_OQ>(len, _mm256_set1_ps(1e-12)),
             _mm256_cmp_ps::<_CMP_LT_OQ>(len, _mm256_set1_ps(f32::INFINITY)),
         );
         for (c, v) in q.iter().enumerate() {
-            store_field_pair(o, 3 + c, _mm256_div_ps(*v, len));
+            store_field_pair(o, 3 + c, _mm256_mul_ps(*v, inv));
         }
         if _mm256_movemask_ps(ok) != 0xFF {
             // Degenerate lanes keep a's rotation, as the scalar blend does.

@@ -36,8 +36,9 @@ pub fn lerp_soa_kernel(
     lerp_soa_at(SimdLevel::detect(), a, b, weight_b, out);
 }
 
-/// [`lerp_soa_kernel`] on a chosen level (unsupported levels fall back to the baseline);
-/// every level gives the same bits.
+/// [`lerp_soa_kernel`] on a chosen level (unsupported levels fall back to the baseline).
+/// The baseline gives [`crate::blend::lerp_poses`]'s bits; AVX2 + FMA rounds its fused
+/// products and reciprocal length differently (within 1e-6 relative in the tests).
 pub fn lerp_soa_at(
     level: SimdLevel,
     a: &[SoaTransform],

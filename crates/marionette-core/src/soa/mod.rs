@@ -3,10 +3,10 @@
 //!
 //! Four joints share each `glam::Vec4` (SSE2 on x86_64, NEON on aarch64, scalar elsewhere;
 //! stable Rust). Where the CPU has AVX2 and FMA ([`SimdLevel::detect`], overridden by
-//! `MARIONETTE_SIMD=baseline`), palettes and blends process two columns or two groups per
-//! 256-bit register (`std::arch`, the only `unsafe` here). Every kernel has a scalar
-//! counterpart that tests hold it to, within 1e-6 relative (sampling, blending and
-//! local-to-model give its very bits): [`sample_soa_reference`],
+//! `MARIONETTE_SIMD=baseline`), palettes, blends and local-to-model process two columns
+//! or two groups per 256-bit register with fused multiply-adds (`std::arch`, the only
+//! `unsafe` here). Every kernel has a scalar counterpart that tests hold it to, within 1e-6
+//! relative (the baseline's sampling, blending and local-to-model give its very bits): [`sample_soa_reference`],
 //! [`crate::blend::lerp_poses`], [`crate::local_to_model::local_to_model`],
 //! [`crate::Skin::skinning_matrices`].
 //!

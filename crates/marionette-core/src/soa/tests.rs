@@ -290,6 +290,14 @@ proptest! {
             from_soa(&so, &mut got);
             let e = rel_err(&pose_values(&got), &pose_values(&expected));
             prop_assert!(e <= 1e-6, "{level:?} blend error {e:e}");
+            if level == SimdLevel::Baseline {
+                // The baseline does lerp_poses's operations: its very values.
+                prop_assert_eq!(&got, &expected);
+            }
+            if level == SimdLevel::Baseline {
+                // The baseline does lerp_poses's operations: its very values.
+                prop_assert_eq!(&got, &expected);
+            }
         }
     }
 }
