@@ -57,7 +57,7 @@ pub fn lerp_soa_at(
     let n = a.len().min(b.len()).min(out.len());
     let (a, b, out) = (&a[..n], &b[..n], &mut out[..n]);
     #[cfg(target_arch = "x86_64")]
-    let (a, b, out) = if level.supported_or_baseline() == SimdLevel::Avx2Fma {
+    let (a, b, out) = if super::simd::runs_avx2_fma(level) {
         // Pairs of groups eight lanes at a time; an odd last group below.
         let pairs = n / 2 * 2;
         // SAFETY: the CPU supports AVX2 (detected); the slices hold `pairs` groups each.

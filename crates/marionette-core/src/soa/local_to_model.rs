@@ -119,7 +119,7 @@ pub fn soa_local_to_model_at(
     output: &mut [Mat4],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if level.supported_or_baseline() == SimdLevel::Avx2Fma {
+    if super::simd::runs_avx2_fma(level) {
         // SAFETY: the CPU supports AVX2 and FMA (checked just above).
         unsafe { super::avx::local_to_model_avx(parents, local, root, output) };
         return;

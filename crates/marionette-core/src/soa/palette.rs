@@ -67,7 +67,7 @@ pub fn affine_palette_at(
     palette: &mut [Mat4],
 ) {
     #[cfg(target_arch = "x86_64")]
-    if level.supported_or_baseline() == SimdLevel::Avx2Fma {
+    if super::simd::runs_avx2_fma(level) {
         // SAFETY: the CPU supports AVX2 and FMA (checked just above).
         unsafe { super::avx::affine_palette_avx(joints, inverse_bind, model, palette) };
         return;

@@ -73,3 +73,12 @@ pub(crate) fn store_fence() {
         std::arch::x86_64::_mm_sfence()
     };
 }
+
+/// True when `level` is AVX2 + FMA and this CPU supports it (asked once per process): the
+/// kernels' dispatch, a load and a compare per call.
+#[inline]
+pub(crate) fn runs_avx2_fma(level: super::SimdLevel) -> bool {
+    static CPU: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    level == super::SimdLevel::Avx2Fma
+        && *CPU.get_or_init(|| super::SimdLevel::cpu_best() == super::SimdLevel::Avx2Fma)
+}
