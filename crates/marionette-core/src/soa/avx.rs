@@ -231,9 +231,8 @@ unsafe fn group_pairs(t: &SoaTransform) -> GroupPairs {
 /// joint's model matrix as two column pairs and becomes `$j`'s. (A macro: a helper
 /// function with its own target features does not inline eight times.)
 macro_rules! joint_avx {
-    ($imm:literal, $j:expr, $g:expr, $parents:expr, $root:expr, $output:expr, $prev:expr) => {{
-        let (j, g, output): (usize, &GroupPairs, &mut [Mat4]) = ($j, $g, $output);
-        let p = $parents[j];
+    ($imm:literal, $j:expr, $p:expr, $g:expr, $root:expr, $output:expr, $prev:expr) => {{
+        let (j, p, g, output): (usize, u32, &GroupPairs, &mut [Mat4]) = ($j, $p, $g, $output);
         // Usually the previous joint (depth-first order): from registers, not through a
         // store and a reload.
         let (p01, p23) = if p as usize + 1 == j {
@@ -293,18 +292,20 @@ pub(crate) unsafe fn local_to_model_avx(
         let g = group_pairs(t);
         let j = 4 * gi;
         if gi < full {
-            joint_avx!(0x00, j, &g, parents, root, output, prev);
-            joint_avx!(0x55, j + 1, &g, parents, root, output, prev);
-            joint_avx!(0xAA, j + 2, &g, parents, root, output, prev);
-            joint_avx!(0xFF, j + 3, &g, parents, root, output, prev);
+            // One bounds check for the group's four parents.
+            let pg: [u32; 4] = parents[j..j + 4].try_into().expect("four parents");
+            joint_avx!(0x00, j, pg[0], &g, root, output, prev);
+            joint_avx!(0x55, j + 1, pg[1], &g, root, output, prev);
+            joint_avx!(0xAA, j + 2, pg[2], &g, root, output, prev);
+            joint_avx!(0xFF, j + 3, pg[3], &g, root, output, prev);
         } else {
             // The last, partial group: one to three joints.
-            joint_avx!(0x00, j, &g, parents, root, output, prev);
+            joint_avx!(0x00, j, parents[j], &g, root, output, prev);
             if j + 1 < n {
-                joint_avx!(0x55, j + 1, &g, parents, root, output, prev);
+                joint_avx!(0x55, j + 1, parents[j + 1], &g, root, output, prev);
             }
             if j + 2 < n {
-                joint_avx!(0xAA, j + 2, &g, parents, root, output, prev);
+                joint_avx!(0xAA, j + 2, parents[j + 2], &g, root, output, prev);
             }
         }
     }
