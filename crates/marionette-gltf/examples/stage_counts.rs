@@ -8,7 +8,9 @@
 //! ```
 //! Stages: `sample`, `blend2`, `local_to_model`, `palette`, `skin` (scalar path),
 //! `soa_sample`, `soa_sample_q16` (16-bit keys), `soa_blend2`, `soa_local_to_model`, `soa_palette` (SIMD path), `crowd` (one
-//! frame of a 1,000-character crowd on the calling thread).
+//! frame of a 1,000-character crowd on the calling thread). The SIMD stages run on the CPU's
+//! best [`SimdLevel`](marionette_core::soa::SimdLevel) (AVX2 + FMA where valgrind's CPU
+//! reports it); `MARIONETTE_SIMD=baseline` counts the SSE2 kernels.
 
 use glam::{Mat4, Vec3};
 use marionette_core::blend::lerp_poses;
