@@ -251,8 +251,8 @@ impl IkSpecs {
         }))
     }
 
-    /// Applies every job in order to the sampled pose in `buffers` (local pose, model
-    /// matrices and palettes updated) and reports each.
+    /// Applies every job in order to the sampled pose in `buffers` (local pose, the model
+    /// matrices below each corrected joint, and palettes updated) and reports each.
     pub fn apply(
         &mut self,
         model: &Model,
@@ -287,7 +287,9 @@ impl IkSpecs {
                 error: o.error_m,
             });
         }
-        model.finish_pose(buffers).map_err(|e| e.to_string())?;
+        // The jobs kept the model matrices up to date below each corrected joint; the
+        // others stay as sampled, bit for bit.
+        model.finish_palettes(buffers).map_err(|e| e.to_string())?;
         Ok(out)
     }
 }

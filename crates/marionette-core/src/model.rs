@@ -287,6 +287,12 @@ impl Model {
             output: &mut buffers.model,
         }
         .run()?;
+        self.finish_palettes(buffers)
+    }
+
+    /// From `buffers.model` (already up to date, e.g. after IK kept it so): every skin's
+    /// palette.
+    pub fn finish_palettes(&self, buffers: &mut PoseBuffers) -> Result<(), JobError> {
         crate::local_to_model::check_len(
             "pose palettes",
             self.skins.len(),
