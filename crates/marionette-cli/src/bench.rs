@@ -792,71 +792,17 @@ fn state_machine_crowd(
     clip_b: usize,
     args: &BenchArgs,
 ) -> Result<Vec<CrowdRow>, String> {
-    use marionette_core::graph::{
-        BlendSpace2D, Compare, Condition, Drive, GraphDef, GraphInstance, MachineDef, ParamDef,
-        ParamId, StateDef, TransitionDef,
-    };
+    use marionette_core::graph::{crowd_graph, GraphInstance};
     use rayon::prelude::*;
     if model.skins.is_empty() {
         return Ok(Vec::new());
     }
     let err = |e: &dyn std::fmt::Display| e.to_string();
     let mut rig = Rig::new(model.clone()).map_err(|e| err(&e))?;
-    let space = BlendSpace2D::freeform(&[
-        (glam::Vec2::new(0.0, 0.0), clip_a),
-        (glam::Vec2::new(1.0, 0.0), clip_b),
-        (glam::Vec2::new(0.0, 1.0), clip_b),
-        (glam::Vec2::new(1.0, 1.0), clip_a),
-    ])
-    .map_err(|e| err(&e))?;
-    let plane = rig
-        .add_blend_space_2d("bench plane", space)
-        .map_err(|e| err(&e))?;
+    let graph = crowd_graph(&mut rig, clip_a, clip_b).map_err(|e| err(&e))?;
     let rig = Arc::new(rig);
-    let (x, y, go, stop) = (ParamId(0), ParamId(1), ParamId(2), ParamId(3));
-    let state = |name: &str, motion, play, drive| StateDef {
-        name: name.into(),
-        motion,
-        play,
-        drive,
-        layer_weight: None,
-    };
-    let (ma, mb) = (MotionId(clip_a as u32), MotionId(clip_b as u32));
-    let machine = MachineDef {
-        name: "base".into(),
-        layer: 0,
-        states: vec![
-            state("A", ma, Play::repeat(1.0), Drive::Fixed),
-            state("Move", plane, Play::repeat(1.0), Drive::Space2D(x, y)),
-            state("B", mb, Play::repeat(1.0), Drive::Fixed),
-            state("Hold", mb, Play::repeat(0.5), Drive::Fixed),
-        ],
-        transitions: vec![
-            TransitionDef::new(
-                Some(0),
-                1,
-                Transition::cross_fade(1000.0).synced(SyncMode::Phase),
-            )
-            .when(Condition::Trigger(go)),
-            TransitionDef::new(Some(1), 2, Transition::cross_fade(0.3)).when(Condition::Float {
-                param: x,
-                compare: Compare::Greater,
-                value: 2.0,
-            }),
-            TransitionDef::new(Some(2), 3, Transition::cross_fade(0.3)).exit_at(4.0),
-            TransitionDef::new(None, 0, Transition::inertialize(0.2))
-                .when(Condition::Trigger(stop))
-                .priority(1),
-        ],
-        entry: 0,
-    };
-    let params = vec![
-        ParamDef::float("x", 0.0),
-        ParamDef::float("y", 0.0),
-        ParamDef::trigger("go"),
-        ParamDef::trigger("stop"),
-    ];
-    let def = Arc::new(GraphDef::new(&rig, 1, params, vec![machine]).map_err(|e| err(&e))?);
+    let (x, y, go) = (graph.x, graph.y, graph.go);
+    let def = Arc::new(graph.def);
     let layers = [LayerSpec::base("base")];
     let character = |i: usize| -> Result<(Animator, GraphInstance), String> {
         let mut a =

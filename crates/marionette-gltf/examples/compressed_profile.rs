@@ -1,8 +1,9 @@
 //! Samples ozz's walk, compressed with ACL's defaults, in place for N frames at 60 Hz (or at
 //! pseudo-random times with `random`): a target for `perf` / cachegrind.
 //!
-//! `cargo run --release -p marionette-gltf --example compressed_profile -- 100000 [random|soa]`
-//! (`soa`: the same clip uncompressed, as an `SoaClip`, forward).
+//! `cargo run --release -p marionette-gltf --example compressed_profile -- 100000 [random|soa|still|stats]`
+//! (`soa`: the same clip uncompressed, as an `SoaClip`, forward; `still`: one time over and
+//! over, so no key is decoded; `stats`: the clip's layout and the sampler's bytes too).
 
 use marionette_core::compress::{compress, CompressedSampler, CompressionSettings};
 use marionette_core::soa::{sample_soa, SoaClip, SoaCursor, SoaTransform};
@@ -79,5 +80,3 @@ fn main() {
     let ns = start.elapsed().as_nanos() as f64 / n.max(1) as f64;
     println!("{n} samples, {ns:.1} ns each, checksum {sum}");
 }
-#[allow(dead_code)]
-fn stats() {}

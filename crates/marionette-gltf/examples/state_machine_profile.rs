@@ -7,14 +7,9 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use marionette_core::animator::{
-    Animator, LayerSpec, MotionId, Outputs, Play, Rig, SyncMode, Transition,
-};
+use marionette_core::animator::{Animator, LayerSpec, Outputs, Rig};
 use marionette_core::crowd::{Crowd, TwoClipState};
-use marionette_core::graph::{
-    BlendSpace2D, Compare, Condition, Drive, GraphDef, GraphInstance, MachineDef, ParamDef,
-    ParamId, StateDef, TransitionDef,
-};
+use marionette_core::graph::{crowd_graph, GraphInstance};
 use rayon::prelude::*;
 
 fn spread(i: usize) -> TwoClipState {
@@ -42,62 +37,14 @@ fn main() {
     let model = Arc::new(marionette_gltf::load(&file).unwrap().model);
     let (clip_a, clip_b) = (0usize, 1usize.min(model.clips.len() - 1));
     let mut rig = Rig::new(model.clone()).unwrap();
-    let space = BlendSpace2D::freeform(&[
-        (glam::Vec2::new(0.0, 0.0), clip_a),
-        (glam::Vec2::new(1.0, 0.0), clip_b),
-        (glam::Vec2::new(0.0, 1.0), clip_b),
-        (glam::Vec2::new(1.0, 1.0), clip_a),
-    ])
-    .unwrap();
-    let plane = rig.add_blend_space_2d("bench plane", space).unwrap();
+    // The graph `marionette bench` runs.
+    let graph = crowd_graph(&mut rig, clip_a, clip_b).unwrap();
     let blend = rig
         .add_blend("crowd blend", &[(clip_a, 0.5), (clip_b, 0.5)], true)
         .unwrap();
     let rig = Arc::new(rig);
-    let (x, y, go, stop) = (ParamId(0), ParamId(1), ParamId(2), ParamId(3));
-    let state = |name: &str, motion, play, drive| StateDef {
-        name: name.into(),
-        motion,
-        play,
-        drive,
-        layer_weight: None,
-    };
-    let (ma, mb) = (MotionId(clip_a as u32), MotionId(clip_b as u32));
-    let machine = MachineDef {
-        name: "base".into(),
-        layer: 0,
-        states: vec![
-            state("A", ma, Play::repeat(1.0), Drive::Fixed),
-            state("Move", plane, Play::repeat(1.0), Drive::Space2D(x, y)),
-            state("B", mb, Play::repeat(1.0), Drive::Fixed),
-            state("Hold", mb, Play::repeat(0.5), Drive::Fixed),
-        ],
-        transitions: vec![
-            TransitionDef::new(
-                Some(0),
-                1,
-                Transition::cross_fade(1000.0).synced(SyncMode::Phase),
-            )
-            .when(Condition::Trigger(go)),
-            TransitionDef::new(Some(1), 2, Transition::cross_fade(0.3)).when(Condition::Float {
-                param: x,
-                compare: Compare::Greater,
-                value: 2.0,
-            }),
-            TransitionDef::new(Some(2), 3, Transition::cross_fade(0.3)).exit_at(4.0),
-            TransitionDef::new(None, 0, Transition::inertialize(0.2))
-                .when(Condition::Trigger(stop))
-                .priority(1),
-        ],
-        entry: 0,
-    };
-    let params = vec![
-        ParamDef::float("x", 0.0),
-        ParamDef::float("y", 0.0),
-        ParamDef::trigger("go"),
-        ParamDef::trigger("stop"),
-    ];
-    let def = Arc::new(GraphDef::new(&rig, 1, params, vec![machine]).unwrap());
+    let (x, y, go) = (graph.x, graph.y, graph.go);
+    let def = Arc::new(graph.def);
     let layers = [LayerSpec::base("base")];
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)

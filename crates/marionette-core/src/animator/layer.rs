@@ -310,6 +310,14 @@ pub(crate) struct Scratch {
 }
 
 impl Scratch {
+    /// A motion blended on its own (in `accum`) folded into the layer's accumulation with
+    /// `weight`, through `pose`.
+    #[inline]
+    fn fold_nested(&mut self, rest: &[SoaTransform], weight: f32) {
+        finish_accum_soa(&self.accum, rest, DEFAULT_BLEND_THRESHOLD, &mut self.pose);
+        accumulate_soa(&mut self.layer_accum, &self.pose, weight, None);
+    }
+
     /// Sizes every buffer for `rig` (allocating only when it grows).
     pub(crate) fn fit(&mut self, rig: &Rig) {
         let groups = rig.rest.len();
@@ -1005,13 +1013,7 @@ impl Layer {
                 }
             }
             if nested {
-                finish_accum_soa(
-                    &scratch.accum,
-                    &rig.rest,
-                    DEFAULT_BLEND_THRESHOLD,
-                    &mut scratch.pose,
-                );
-                accumulate_soa(&mut scratch.layer_accum, &scratch.pose, slot_weight, None);
+                scratch.fold_nested(&rig.rest, slot_weight);
             }
             if let Some(m) = motion.finish_weighted() {
                 root.add(&m, slot_weight);
@@ -1181,6 +1183,7 @@ impl Layer {
                 }
             }
             if nested {
+                // (`samples` is borrowed: the fold of `Scratch::fold_nested`, written out.)
                 finish_accum_soa(
                     &scratch.accum,
                     &rig.rest,
@@ -1238,14 +1241,7 @@ impl Layer {
                 }
             }
             if nested {
-                let rest = &rig.rest;
-                finish_accum_soa(
-                    &scratch.accum,
-                    rest,
-                    DEFAULT_BLEND_THRESHOLD,
-                    &mut scratch.pose,
-                );
-                accumulate_soa(&mut scratch.layer_accum, &scratch.pose, slot.weight, None);
+                scratch.fold_nested(&rig.rest, slot.weight);
             }
         }
         finish_accum_soa(

@@ -15,12 +15,14 @@
 //! inertialization are the animator's. See [`instance`] for the order of one update.
 
 mod blend2d;
+mod crowd_graph;
 mod error;
 pub mod instance;
 mod machine;
 mod params;
 
 pub use blend2d::{BlendSpace2D, POLAR_ANGLE_SCALE};
+pub use crowd_graph::{crowd_graph, CrowdGraph};
 pub use error::{GraphError, Place};
 pub use instance::{GraphInstance, MachineStatus, StateEvent, MAX_STATE_EVENTS};
 pub use machine::{
